@@ -1,0 +1,75 @@
+# Every entry point of the project. Each target installs what it needs first:
+# `make setup` is idempotent and is a no-op (seconds) when nothing changed.
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+WS := ros2_ws
+INSTALL := $(WS)/install
+VENV_STAMP := $(VENV)/.requirements.stamp
+WS_STAMP := $(INSTALL)/.colcon.stamp
+WS_SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+# Run a command with the colcon install sourced (ROS wheels + our packages).
+ROS_RUN := ./scripts/with_ros.sh
+
+ARGS ?=
+TASK ?= flat
+POLICY ?= policies/solo12_flat
+SIM ?= mujoco
+
+.PHONY: setup demo test lint train bench-train bench-policy bench-loop bench-heightmap \
+	eval eval-mujoco eval-classifier eval-table clean
+
+setup: $(VENV_STAMP) $(WS_STAMP)
+
+$(VENV_STAMP): requirements.txt
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip==24.3.1 setuptools==79.0.1 wheel==0.45.1
+	$(PY) -m pip install --quiet -r requirements.txt
+	@# Training and the unit tests import the ROS-free cores straight from source.
+	$(PY) scripts/write_source_pth.py
+	@touch $@
+
+$(WS_STAMP): $(VENV_STAMP) $(WS_SOURCES)
+	cd $(WS) && ../$(VENV)/bin/colcon --log-base log build --base-paths src \
+		--build-base build --install-base install --event-handlers console_direct- console_start_end-
+	@touch $@
+
+demo: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.bringup $(ARGS)
+
+test: setup
+	$(ROS_RUN) $(PY) -m pytest tests $(ARGS)
+
+lint: setup
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+
+train: setup
+	$(PY) -m training.train --task $(TASK) $(ARGS)
+
+eval-mujoco: setup
+	$(PY) -m training.eval_mujoco --policy $(POLICY) $(ARGS)
+
+eval-classifier: setup
+	$(PY) -m solo12_terrain_classifier.evaluate $(ARGS)
+
+bench-heightmap: setup
+	$(PY) -m solo12_terrain_classifier.bench_heightmap $(ARGS)
+
+bench-train: setup
+	$(PY) -m training.bench_train $(ARGS)
+
+bench-policy: setup
+	$(PY) -m solo12_policy.bench_inference --policy $(POLICY) $(ARGS)
+
+bench-loop: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.bench_loop $(ARGS)
+
+eval: setup
+	$(ROS_RUN) $(PY) -m evaluation.table_iv --policy $(POLICY) --sim $(SIM) $(ARGS)
+
+eval-table: setup
+	$(ROS_RUN) $(PY) -m evaluation.make_tables $(ARGS)
+
+clean:
+	rm -rf $(WS)/build $(WS)/install $(WS)/log

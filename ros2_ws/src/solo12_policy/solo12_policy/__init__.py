@@ -1,0 +1,1 @@
+"""Observation spec, policy bundle loader and the 100 Hz policy node for SOLO12."""
