@@ -77,3 +77,11 @@ def joint_index(name: str) -> int:
         return JOINT_NAMES.index(name)
     except ValueError:
         raise KeyError(f"unknown SOLO12 joint {name!r}; expected one of {JOINT_NAMES}") from None
+
+# Height map around the base, yaw-aligned (paper Table II; legged_gym
+# measured_points): 33 points along x (forward) x 21 along y (left), flattened
+# with y fastest: index = ix * 21 + iy.
+HEIGHT_MAP_X_M = np.round(np.linspace(-0.8, 0.8, 33), 6)
+HEIGHT_MAP_Y_M = np.round(np.linspace(-0.5, 0.5, 21), 6)
+HEIGHT_MAP_SHAPE = (len(HEIGHT_MAP_X_M), len(HEIGHT_MAP_Y_M))  # (33, 21)
+HEIGHT_MAP_SIZE = HEIGHT_MAP_SHAPE[0] * HEIGHT_MAP_SHAPE[1]  # 693
