@@ -1,0 +1,296 @@
+"""The PD bridge's safety state machine and watchdogs, ROS-free (bridge node and hardware driver).
+
+States and what `step(now_s)` commands in each:
+
+    passive      zero gains, zero torque: the joints are free
+    standing_up  q_ref interpolates linearly from the measured pose to NOMINAL_JOINT_POS over
+                 standup_duration_s, STANDUP gains; then `standing`
+    standing     hold NOMINAL_JOINT_POS with STANDUP gains
+    walking      q_ref = the latest policy targets clipped to the joint limits, KP/KD of constants
+    damping      kp 0, kd SAFETY_KD: latched until the operator asks for stand_up or passive
+
+Requests (`request(name, now_s)` -> (accepted, message)):
+
+    stand_up  from passive or damping (the operator's reset), or from walking (stop walking,
+              back to the nominal pose); needs fresh joint states and IMU and an upright base
+    walk      only from standing, and only while fresh targets arrive
+    damp      from any state
+    passive   from any state but walking (damp first: going limp mid-stride drops the robot)
+
+Faults, checked at every step in the active states (standing_up, standing, walking), each
+latches damping with a reason: joint states older than joint_state_timeout_s (20 ms), IMU
+older than imu_timeout_s, |roll| or |pitch| above tilt_limit_rad, and, while walking, targets
+older than target_timeout_s (50 ms). A bad message (non-finite value, wrong joint names or
+count, broken quaternion) is rejected by its `on_*` method with a one-line reason and never
+stored, so it is never forwarded; if only bad messages keep coming, the input's watchdog
+fires and the damping reason names the last rejection. Every transition carries a reason and
+goes to `on_transition` and `transitions`.
+
+All times are seconds on one monotonic clock chosen by the caller (tests pass their own).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from solo12_description import constants as C
+
+from solo12_pd_bridge.joint_command_codec import CommandError, JointCommand
+from solo12_pd_bridge.joint_order import JointNameError, clip_to_joint_limits, name_permutation, ordered
+
+
+class State(StrEnum):
+    PASSIVE = "passive"
+    STANDING_UP = "standing_up"
+    STANDING = "standing"
+    WALKING = "walking"
+    DAMPING = "damping"
+
+
+ACTIVE_STATES = frozenset({State.STANDING_UP, State.STANDING, State.WALKING})
+REQUESTS = ("stand_up", "walk", "damp", "passive")
+INPUTS = ("joint_states", "imu", "joint_targets")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    target_timeout_s: float = 0.05  # policy targets older than this while walking -> damping
+    joint_state_timeout_s: float = 0.02  # measured joint states older than this -> damping
+    imu_timeout_s: float = 0.05  # IMU older than this -> damping (no tilt check without it)
+    tilt_limit_rad: float = 1.0  # |roll| or |pitch| beyond this -> damping
+    standup_duration_s: float = 1.5
+    standup_kp: float = C.STANDUP_KP_NM_PER_RAD
+    standup_kd: float = C.STANDUP_KD_NM_S_PER_RAD
+    walk_kp: float = C.KP_NM_PER_RAD
+    walk_kd: float = C.KD_NM_S_PER_RAD
+    safety_kd: float = C.SAFETY_KD_NM_S_PER_RAD
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"SafetyConfig.{name} must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Transition:
+    time_s: float
+    source: State
+    target: State
+    reason: str
+
+
+def roll_pitch_from_quat_xyzw(quat_xyzw: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch (rad, ZYX Euler) of a unit quaternion world <- base, order x y z w."""
+    x, y, z, w = quat_xyzw
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch
+
+
+class SafetyStateMachine:
+    """Decides, from requests and the freshness and sanity of the inputs, what the joints get."""
+
+    def __init__(
+        self,
+        config: SafetyConfig | None = None,
+        on_transition: Callable[[Transition], None] | None = None,
+        history: int = 100,
+    ) -> None:
+        self.config = config or SafetyConfig()
+        self._on_transition = on_transition
+        self.transitions: deque[Transition] = deque(maxlen=history)
+        self._state = State.PASSIVE
+        self.last_fault: str | None = None
+        self.last_rejection: dict[str, str] = {}
+        self.rejected_counts: dict[str, int] = dict.fromkeys(INPUTS, 0)
+        # Rejections since the input's last accepted message: they explain a stale watchdog.
+        self._rejected_since_accept: dict[str, str] = {}
+        # Latest accepted inputs and when they arrived (None: never).
+        self._q_measured: np.ndarray | None = None
+        self._joint_state_time_s: float | None = None
+        self._roll_pitch: tuple[float, float] = (0.0, 0.0)
+        self._imu_time_s: float | None = None
+        self._q_target: np.ndarray | None = None
+        self._target_time_s: float | None = None
+        # Stand-up interpolation: start pose and time.
+        self._standup_from: np.ndarray = C.NOMINAL_JOINT_POS.copy()
+        self._standup_start_s = 0.0
+
+    @property
+    def state(self) -> State:
+        return self._state
+
+    # ----- inputs: each returns None when accepted, else the one-line reason it was rejected
+
+    def on_joint_state(
+        self, now_s: float, names: Sequence[str], position: Sequence[float], velocity: Sequence[float]
+    ) -> str | None:
+        try:
+            perm = name_permutation(names)
+            q = ordered(position, perm, len(names), "position")
+            ordered(velocity, perm, len(names), "velocity")
+        except (JointNameError, ValueError) as error:
+            return self._reject("joint_states", str(error))
+        self._q_measured = q
+        self._joint_state_time_s = now_s
+        self._rejected_since_accept.pop("joint_states", None)
+        return None
+
+    def on_imu(self, now_s: float, quat_xyzw: Sequence[float], gyro_rad_s: Sequence[float]) -> str | None:
+        quat = np.asarray(quat_xyzw, dtype=np.float64)
+        gyro = np.asarray(gyro_rad_s, dtype=np.float64)
+        if quat.shape != (4,) or gyro.shape != (3,):
+            return self._reject("imu", f"expected 4 + 3 values, got {quat.size} + {gyro.size}")
+        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(gyro))):
+            return self._reject("imu", "non-finite orientation or angular velocity")
+        norm = float(np.linalg.norm(quat))
+        if abs(norm - 1.0) > 0.1:
+            return self._reject("imu", f"orientation is not a unit quaternion (norm {norm:.3f})")
+        self._roll_pitch = roll_pitch_from_quat_xyzw(quat / norm)
+        self._imu_time_s = now_s
+        self._rejected_since_accept.pop("imu", None)
+        return None
+
+    def on_targets(self, now_s: float, names: Sequence[str], position: Sequence[float]) -> str | None:
+        try:
+            perm = name_permutation(names)
+            q = ordered(position, perm, len(names), "position")
+        except (JointNameError, ValueError) as error:
+            return self._reject("joint_targets", str(error))
+        self._q_target = clip_to_joint_limits(q)
+        self._target_time_s = now_s
+        self._rejected_since_accept.pop("joint_targets", None)
+        return None
+
+    def _reject(self, source: str, reason: str) -> str:
+        self.rejected_counts[source] += 1
+        self.last_rejection[source] = reason
+        self._rejected_since_accept[source] = reason
+        return reason
+
+    # ----- requests
+
+    def request(self, name: str, now_s: float) -> tuple[bool, str]:
+        """Ask for a state; returns (accepted, message that says what happened or why not)."""
+        state = self._state
+        if name == "damp":
+            if state is State.DAMPING:
+                return True, "already damping"
+            self._enter(State.DAMPING, now_s, "damp requested")
+            return True, f"{state.value} -> damping"
+        if name == "passive":
+            if state is State.WALKING:
+                return False, "refused: walking; request damp first"
+            if state is State.PASSIVE:
+                return True, "already passive"
+            self._enter(State.PASSIVE, now_s, "passive requested")
+            return True, f"{state.value} -> passive"
+        if name == "stand_up":
+            if state in (State.STANDING_UP, State.STANDING):
+                return True, f"already {state.value}"
+            problem = self._sensor_problem(now_s)
+            if problem is not None:
+                return False, f"refused: {problem}"
+            self._standup_from = clip_to_joint_limits(self._q_measured)
+            self._standup_start_s = now_s
+            self._enter(State.STANDING_UP, now_s, "stand_up requested")
+            return True, f"{state.value} -> standing_up"
+        if name == "walk":
+            if state is State.WALKING:
+                return True, "already walking"
+            if state is not State.STANDING:
+                return False, f"refused: walk only from standing (state is {state.value})"
+            age = self._age_s(self._target_time_s, now_s)
+            if age > self.config.target_timeout_s:
+                return False, f"refused: no fresh joint_targets ({_describe_age(age)}); policy running?"
+            self._enter(State.WALKING, now_s, "walk requested")
+            return True, "standing -> walking"
+        raise ValueError(f"unknown request {name!r}; expected one of {REQUESTS}")
+
+    # ----- the periodic step
+
+    def step(self, now_s: float) -> JointCommand:
+        """Run the watchdogs and return the command for the joints now."""
+        if self._state in ACTIVE_STATES:
+            fault = self._fault(now_s)
+            if fault is not None:
+                self.last_fault = fault
+                self._enter(State.DAMPING, now_s, fault)
+        standup_elapsed_s = now_s - self._standup_start_s
+        if self._state is State.STANDING_UP and standup_elapsed_s >= self.config.standup_duration_s:
+            self._enter(State.STANDING, now_s, "stand-up complete")
+        try:
+            return self._command(now_s)
+        except CommandError as error:  # cannot happen with validated inputs; never send it anyway
+            self.last_fault = f"invalid command: {error}"
+            self._enter(State.DAMPING, now_s, self.last_fault)
+            return JointCommand.damping(self.config.safety_kd)
+
+    def _command(self, now_s: float) -> JointCommand:
+        cfg = self.config
+        if self._state is State.PASSIVE:
+            return JointCommand.passive()
+        if self._state is State.DAMPING:
+            return JointCommand.damping(cfg.safety_kd)
+        if self._state is State.STANDING_UP:
+            progress = min(1.0, max(0.0, (now_s - self._standup_start_s) / cfg.standup_duration_s))
+            q_ref = self._standup_from + progress * (C.NOMINAL_JOINT_POS - self._standup_from)
+            return JointCommand.position(q_ref, cfg.standup_kp, cfg.standup_kd)
+        if self._state is State.STANDING:
+            return JointCommand.position(C.NOMINAL_JOINT_POS, cfg.standup_kp, cfg.standup_kd)
+        return JointCommand.position(self._q_target, cfg.walk_kp, cfg.walk_kd)
+
+    def _fault(self, now_s: float) -> str | None:
+        problem = self._sensor_problem(now_s)
+        if problem is not None:
+            return problem
+        if self._state is State.WALKING:
+            age = self._age_s(self._target_time_s, now_s)
+            if age > self.config.target_timeout_s:
+                limit_ms = 1000 * self.config.target_timeout_s
+                return self._with_rejection(
+                    f"joint_targets stale ({_describe_age(age)} > {limit_ms:.0f} ms)", "joint_targets"
+                )
+        return None
+
+    def _sensor_problem(self, now_s: float) -> str | None:
+        cfg = self.config
+        age = self._age_s(self._joint_state_time_s, now_s)
+        if age > cfg.joint_state_timeout_s:
+            limit_ms = 1000 * cfg.joint_state_timeout_s
+            return self._with_rejection(
+                f"joint_states stale ({_describe_age(age)} > {limit_ms:.0f} ms)", "joint_states"
+            )
+        age = self._age_s(self._imu_time_s, now_s)
+        if age > cfg.imu_timeout_s:
+            return self._with_rejection(
+                f"imu stale ({_describe_age(age)} > {1000 * cfg.imu_timeout_s:.0f} ms)", "imu"
+            )
+        roll, pitch = self._roll_pitch
+        if max(abs(roll), abs(pitch)) > cfg.tilt_limit_rad:
+            return f"tilt: roll {roll:+.2f} rad, pitch {pitch:+.2f} rad beyond {cfg.tilt_limit_rad:.2f} rad"
+        return None
+
+    def _with_rejection(self, reason: str, source: str) -> str:
+        last = self._rejected_since_accept.get(source)
+        return f"{reason}; last rejected {source}: {last}" if last else reason
+
+    @staticmethod
+    def _age_s(stamp_s: float | None, now_s: float) -> float:
+        return math.inf if stamp_s is None else max(0.0, now_s - stamp_s)
+
+    def _enter(self, target: State, now_s: float, reason: str) -> None:
+        transition = Transition(now_s, self._state, target, reason)
+        self._state = target
+        self.transitions.append(transition)
+        if self._on_transition is not None:
+            self._on_transition(transition)
+
+
+def _describe_age(age_s: float) -> str:
+    return "never received" if math.isinf(age_s) else f"{1000 * age_s:.0f} ms old"
