@@ -1,0 +1,86 @@
+"""A fixed-rate loop on its own thread, paced by absolute deadlines on the monotonic clock.
+
+Why not an rclpy timer: on a loaded 2-core machine the executor also serves
+every subscription callback (joint states at 1 kHz from the sim), so a timer
+callback waits behind them and the period jitters by milliseconds. A thread
+that sleeps until an absolute deadline (deadline += period, never "sleep
+period") does not accumulate drift, and wakes as soon as the OS lets it; the
+executor releases the GIL while it waits for messages.
+
+If a tick is late by more than one period (the machine stalled), the missed
+ticks are dropped rather than run in a burst: a burst of policy steps would
+send the bridge stale-looking targets in a row for nothing.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+from solo12_policy.loop_stats import RollingStats
+
+
+class RateLoop:
+    """Calls `step(now_s)` every `period_s`; records period error and lateness (ms)."""
+
+    def __init__(
+        self,
+        period_s: float,
+        step: Callable[[float], None],
+        stats_capacity: int = 2000,
+        clock: Callable[[], float] = time.monotonic,
+        name: str = "rate_loop",
+    ) -> None:
+        if not period_s > 0.0:
+            raise ValueError(f"period must be > 0 s, got {period_s}")
+        self.period_s = float(period_s)
+        self._step = step
+        self._clock = clock
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.period_error_ms = RollingStats(stats_capacity)  # |actual period - nominal|
+        self.period_ms = RollingStats(stats_capacity)
+        self.lateness_ms = RollingStats(stats_capacity)  # wake time - deadline
+        self.skipped_ticks = 0
+        self.ticks = 0
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 1.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=timeout_s)
+
+    def is_running(self) -> bool:
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        deadline = self._clock() + self.period_s
+        last_start: float | None = None
+        while not self._stop.is_set():
+            delay = deadline - self._clock()
+            if delay > 0.0 and self._stop.wait(delay):
+                break
+            start = self._clock()
+            if last_start is not None:
+                period = start - last_start
+                self.period_ms.add(period * 1e3)
+                self.period_error_ms.add(abs(period - self.period_s) * 1e3)
+            self.lateness_ms.add((start - deadline) * 1e3)
+            last_start = start
+            try:
+                self._step(start)
+            except BaseException as exc:  # the owner decides what a failed step means
+                self.error = exc
+                self._stop.set()
+                break
+            self.ticks += 1
+            deadline += self.period_s
+            now = self._clock()
+            if now - deadline > self.period_s:
+                missed = int((now - deadline) / self.period_s)
+                self.skipped_ticks += missed
+                deadline += missed * self.period_s

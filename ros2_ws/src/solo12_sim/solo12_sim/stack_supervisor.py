@@ -1,0 +1,212 @@
+"""Start and end the five stack nodes as separate processes from the colcon install (ROS-free).
+
+One helper for `bringup`, `bench_loop` and the sim-in-the-loop tests. Each
+node is found the way `ros2 run PKG EXE` finds it (ament index prefix, then
+lib/PKG/EXE), runs in its own session (so a Ctrl-C in the terminal reaches
+only the supervisor, which then ends the nodes in order), and writes stdout
+and stderr to its own log file. Stopping is SIGINT (the nodes' clean
+shutdown path), then SIGKILL to the whole process group after a timeout, so
+no node outlives the supervisor.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+# Outside the 1..100 range the tests lock, so a demo never lands in a test's graph.
+DEFAULT_DOMAIN_ID = 142
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the stack: where it lives and the parameters it starts with."""
+
+    package: str
+    executable: str
+    params: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        return self.executable
+
+
+def stack_nodes(
+    policy_dir: str | None = None,
+    sim_params: Mapping[str, object] | None = None,
+    policy_params: Mapping[str, object] | None = None,
+    bridge_params: Mapping[str, object] | None = None,
+) -> list[NodeSpec]:
+    """The five nodes in start order: sensors first, then the consumers, the bridge last."""
+    policy = dict(policy_params or {})
+    if policy_dir is not None:
+        policy["policy"] = str(policy_dir)
+    return [
+        NodeSpec("solo12_sim", "sim_node", dict(sim_params or {})),
+        NodeSpec("solo12_terrain_classifier", "heightmap_node"),
+        NodeSpec("solo12_terrain_classifier", "classifier_node"),
+        NodeSpec("solo12_policy", "policy_node", policy),
+        NodeSpec("solo12_pd_bridge", "pd_bridge_node", dict(bridge_params or {})),
+    ]
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Where `ros2 run package executable` finds it; a clear error when it is not installed."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise FileNotFoundError(
+            f"package {package!r} is not in the ament index: run `make setup` and source the install"
+        ) from None
+    path = prefix / "lib" / package / executable
+    if not path.is_file() or not os.access(path, os.X_OK):
+        raise FileNotFoundError(f"{package}/{executable}: no executable at {path} (run `make setup`)")
+    return path
+
+
+def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for the nodes: the given domain (or ROS_DOMAIN_ID, or ours), localhost discovery."""
+    env = dict(os.environ if base is None else base)
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    else:
+        env.setdefault("ROS_DOMAIN_ID", str(DEFAULT_DOMAIN_ID))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _param_text(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def node_command(spec: NodeSpec) -> list[str]:
+    cmd = [str(executable_path(spec.package, spec.executable))]
+    if spec.params:
+        cmd.append("--ros-args")
+        for key, value in spec.params.items():
+            cmd += ["-p", f"{key}:={_param_text(value)}"]
+    return cmd
+
+
+class ManagedProcess:
+    """One running node with its own log file."""
+
+    def __init__(self, spec: NodeSpec, env: Mapping[str, str], log_dir: Path) -> None:
+        self.spec = spec
+        self.log_path = Path(log_dir) / f"{spec.label}.log"
+        self._log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(
+            node_command(spec),
+            env=dict(env),
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def returncode(self) -> int | None:
+        return self.proc.poll()
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def send_sigint(self) -> None:
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+
+    def kill(self) -> None:
+        """SIGKILL the node's whole process group (it ran in its own session)."""
+        if self.alive():
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        self.proc.wait()
+
+    def wait(self, timeout_s: float) -> bool:
+        try:
+            self.proc.wait(timeout=timeout_s)
+            return True
+        except subprocess.TimeoutExpired:
+            return False
+
+    def close_log(self) -> None:
+        if not self._log.closed:
+            self._log.close()
+
+
+class StackSupervisor:
+    """Starts nodes, watches that they live, ends them all (also as a context manager)."""
+
+    def __init__(self, specs: Iterable[NodeSpec], log_dir: Path, env: Mapping[str, str]) -> None:
+        self.specs = list(specs)
+        self.log_dir = Path(log_dir)
+        self.env = dict(env)
+        self.processes: dict[str, ManagedProcess] = {}
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            for spec in self.specs:
+                self.processes[spec.label] = ManagedProcess(spec, self.env, self.log_dir)
+        except BaseException:
+            self.stop_all()  # a node that did start must not be left behind
+            raise
+
+    def __getitem__(self, label: str) -> ManagedProcess:
+        return self.processes[label]
+
+    def dead(self) -> list[str]:
+        """Labels of nodes that have exited, with their exit codes, e.g. 'policy_node (rc=1)'."""
+        return [f"{label} (rc={p.returncode()})" for label, p in self.processes.items() if not p.alive()]
+
+    def last_lines(self, label: str, count: int = 5) -> str:
+        lines = self.processes[label].output().strip().splitlines()
+        return "\n".join(lines[-count:])
+
+    def stop(self, label: str, sigint_timeout_s: float = 5.0) -> int | None:
+        process = self.processes[label]
+        process.send_sigint()
+        if not process.wait(sigint_timeout_s):
+            process.kill()
+        process.close_log()
+        return process.returncode()
+
+    def stop_all(self, sigint_timeout_s: float = 5.0) -> dict[str, int | None]:
+        """SIGINT to every node at once (the bridge first in the list), then SIGKILL stragglers."""
+        order = list(reversed(list(self.processes)))
+        for label in order:
+            self.processes[label].send_sigint()
+        deadline = time.monotonic() + sigint_timeout_s
+        for label in order:
+            process = self.processes[label]
+            if not process.wait(max(0.0, deadline - time.monotonic())):
+                process.kill()
+            process.close_log()
+        return {label: self.processes[label].returncode() for label in order}
+
+    def __enter__(self) -> StackSupervisor:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop_all()
