@@ -55,6 +55,11 @@ CONDIM = 3
 # A touch sensor counts the contacts inside its site: a little bigger than the
 # foot so contact points at the surface of the sphere are inside.
 TOUCH_SITE_RADIUS_M = 1.25 * C.FOOT_RADIUS_M
+# MuJoCo's soft contacts let a loaded foot creep sideways even well inside the
+# friction cone: with Kp 3 the splayed legs then slide apart and the standing
+# base sinks from 0.176 m to 0.143 m over 5 s (PyBullet and the real robot
+# stay at 0.176 m). Three no-slip iterations remove the creep for a few us.
+NOSLIP_ITERATIONS = 3
 
 
 def _urdf_with_mujoco_compiler() -> str:
@@ -132,7 +137,9 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
         add(name + "_torque", S.mjSENS_ACTUATORFRC, actuator, name)
 
 
-def build_spec(floor: bool = True, timestep_s: float = 0.005) -> mujoco.MjSpec:
+def build_spec(
+    floor: bool = True, timestep_s: float = 0.005, noslip_iterations: int = NOSLIP_ITERATIONS
+) -> mujoco.MjSpec:
     """The SOLO12 as an MjSpec: free base, actuators, sensors, optional flat floor."""
     spec = mujoco.MjSpec.from_string(_urdf_with_mujoco_compiler())
     spec.modelname = "solo12"
@@ -141,6 +148,7 @@ def build_spec(floor: bool = True, timestep_s: float = 0.005) -> mujoco.MjSpec:
     # the 30 g shanks at the 5 ms training step.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -C.GRAVITY_M_S2]
+    spec.option.noslip_iterations = noslip_iterations
 
     base = spec.body(C.BASE_LINK)
     base.add_freejoint(name=ROOT_JOINT)
