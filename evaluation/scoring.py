@@ -1,0 +1,109 @@
+"""Scoring one evaluation attempt the way the paper does (Sec. V-B).
+
+An attempt succeeds when the robot reaches the course's goal region within
+the course's time limit (20 s for one obstacle, 120 s for a continuous course)
+without falling and without getting stuck. The scorer sees only a trajectory
+of base poses, so the same code scores MuJoCo runs, PyBullet runs through the
+ROS stack and scripted motions in the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# A fall: the base drops this low above the terrain, or tilts this far.
+FALL_HEIGHT_ABOVE_TERRAIN_M = 0.08
+FALL_TILT_RAD = 1.2
+# Stuck: less than this progress towards the goal over this window.
+STUCK_WINDOW_S = 6.0
+STUCK_MIN_PROGRESS_M = 0.10
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Base motion sampled over time (N samples)."""
+
+    time_s: np.ndarray  # (N,)
+    base_xy_m: np.ndarray  # (N, 2) world
+    base_height_above_terrain_m: np.ndarray  # (N,)
+    roll_rad: np.ndarray  # (N,)
+    pitch_rad: np.ndarray  # (N,)
+
+    def __post_init__(self) -> None:
+        n = len(self.time_s)
+        shapes = {
+            "base_xy_m": (self.base_xy_m.shape, (n, 2)),
+            "base_height_above_terrain_m": (self.base_height_above_terrain_m.shape, (n,)),
+            "roll_rad": (self.roll_rad.shape, (n,)),
+            "pitch_rad": (self.pitch_rad.shape, (n,)),
+        }
+        for name, (got, want) in shapes.items():
+            if got != want:
+                raise ValueError(f"trajectory {name} has shape {got}, expected {want}")
+        if n < 2:
+            raise ValueError("trajectory needs at least two samples")
+
+
+@dataclass(frozen=True)
+class Goal:
+    """Where an attempt must get to, and by when."""
+
+    goal_xy_m: tuple[float, float]
+    goal_radius_m: float
+    time_limit_s: float
+
+
+@dataclass(frozen=True)
+class AttemptResult:
+    success: bool
+    outcome: str  # "success", "fell", "stuck", "timeout"
+    time_to_goal_s: float | None
+    final_distance_to_goal_m: float
+
+
+def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
+    """Success, fall, stuck or time-out, whichever happens first."""
+    t = trajectory.time_s - trajectory.time_s[0]
+    distance = np.linalg.norm(trajectory.base_xy_m - np.asarray(goal.goal_xy_m), axis=1)
+    within = t <= goal.time_limit_s
+
+    fell = (trajectory.base_height_above_terrain_m < FALL_HEIGHT_ABOVE_TERRAIN_M) | (
+        np.maximum(np.abs(trajectory.roll_rad), np.abs(trajectory.pitch_rad)) > FALL_TILT_RAD
+    )
+    reached = distance <= goal.goal_radius_m
+    stuck = _stuck_mask(t, distance)
+
+    first = {
+        "fell": _first_index(fell & within),
+        "success": _first_index(reached & within),
+        "stuck": _first_index(stuck & within),
+    }
+    events = sorted((i, name) for name, i in first.items() if i is not None)
+    final_distance = float(distance[within][-1])
+    if not events:
+        return AttemptResult(False, "timeout", None, final_distance)
+    index, outcome = events[0]
+    if outcome == "success":
+        return AttemptResult(True, "success", float(t[index]), float(distance[index]))
+    return AttemptResult(False, outcome, None, float(distance[index]))
+
+
+def _stuck_mask(t: np.ndarray, distance: np.ndarray) -> np.ndarray:
+    """True at samples where the last STUCK_WINDOW_S brought < STUCK_MIN_PROGRESS_M closer."""
+    earlier = np.searchsorted(t, t - STUCK_WINDOW_S, side="left")
+    full_window = t >= STUCK_WINDOW_S
+    progress = distance[earlier] - distance
+    return full_window & (progress < STUCK_MIN_PROGRESS_M)
+
+
+def _first_index(mask: np.ndarray) -> int | None:
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if hits.size else None
+
+
+def success_rate(results: list[AttemptResult]) -> float:
+    if not results:
+        raise ValueError("no attempts to score")
+    return sum(r.success for r in results) / len(results)

@@ -1,0 +1,79 @@
+"""The Table IV scorer on hand-made trajectories."""
+
+import numpy as np
+import pytest
+
+from evaluation.scoring import Goal, Trajectory, score_attempt, success_rate
+
+DT = 0.05
+GOAL = Goal(goal_xy_m=(4.0, 0.0), goal_radius_m=0.5, time_limit_s=20.0)
+
+
+def _trajectory(xy, height=0.2, roll=0.0, pitch=0.0):
+    xy = np.asarray(xy, dtype=float)
+    n = len(xy)
+    return Trajectory(
+        time_s=np.arange(n) * DT,
+        base_xy_m=xy,
+        base_height_above_terrain_m=np.broadcast_to(np.asarray(height, dtype=float), (n,)).copy(),
+        roll_rad=np.broadcast_to(np.asarray(roll, dtype=float), (n,)).copy(),
+        pitch_rad=np.broadcast_to(np.asarray(pitch, dtype=float), (n,)).copy(),
+    )
+
+
+def _walk(speed_mps, duration_s):
+    t = np.arange(int(duration_s / DT)) * DT
+    return np.stack([speed_mps * t, np.zeros_like(t)], axis=1)
+
+
+def test_standing_still_is_stuck_not_success():
+    result = score_attempt(_trajectory(np.zeros((400, 2))), GOAL)
+    assert not result.success
+    assert result.outcome == "stuck"
+
+
+def test_standing_still_at_the_goal_is_success():
+    result = score_attempt(_trajectory(np.full((400, 2), [4.0, 0.0])), GOAL)
+    assert result.success
+    assert result.time_to_goal_s == 0.0
+
+
+def test_scripted_walk_reaches_goal():
+    # 0.4 m/s from x=0: the goal circle (r 0.5 around x=4) is entered at x=3.5, t = 8.75 s.
+    result = score_attempt(_trajectory(_walk(0.4, 20.0)), GOAL)
+    assert result.success
+    assert result.time_to_goal_s == pytest.approx(8.75, abs=DT)
+
+
+def test_too_slow_is_a_failure():
+    # 0.15 m/s reaches only 3.0 m in 20 s; progress 0.9 m per 6 s is not stuck, so: timeout.
+    result = score_attempt(_trajectory(_walk(0.15, 25.0)), GOAL)
+    assert not result.success
+    assert result.outcome == "timeout"
+
+
+def test_a_fall_before_the_goal_is_a_failure():
+    xy = _walk(0.4, 20.0)
+    height = np.full(len(xy), 0.2)
+    height[100:] = 0.03  # body on the ground at t = 5 s
+    result = score_attempt(_trajectory(xy, height=height), GOAL)
+    assert not result.success
+    assert result.outcome == "fell"
+
+
+def test_tipping_over_is_a_fall():
+    xy = _walk(0.4, 20.0)
+    roll = np.zeros(len(xy))
+    roll[60:] = 2.0
+    assert score_attempt(_trajectory(xy, roll=roll), GOAL).outcome == "fell"
+
+
+def test_success_rate_counts_successes():
+    walk = score_attempt(_trajectory(_walk(0.4, 20.0)), GOAL)
+    still = score_attempt(_trajectory(np.zeros((400, 2))), GOAL)
+    assert success_rate([walk, still, walk, walk]) == 0.75
+
+
+def test_bad_trajectory_shape_is_rejected():
+    with pytest.raises(ValueError, match="base_xy_m"):
+        Trajectory(np.arange(3.0), np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3))
