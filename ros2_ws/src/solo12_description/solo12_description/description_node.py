@@ -1,0 +1,60 @@
+"""robot_description publisher: the SOLO12 URDF with the real limits, latched.
+
+Publishes once on `robot_description` (std_msgs/String, reliable,
+transient local, depth 1), so late subscribers such as a visualiser still get
+it, then spins until shut down. Exits 1 with a one-line reason when
+example-robot-data is missing.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_text
+
+LATCHED_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
+
+
+class DescriptionNode(Node):
+    """Publishes the URDF text once on a latched topic."""
+
+    def __init__(self, urdf_text: str) -> None:
+        super().__init__("description_node")
+        about_topic = ParameterDescriptor(description="topic the URDF is latched on (relative name)")
+        self.declare_parameter("topic", "robot_description", descriptor=about_topic)
+        topic = self.get_parameter("topic").get_parameter_value().string_value
+        self._publisher = self.create_publisher(String, topic, LATCHED_QOS)
+        self._publisher.publish(String(data=urdf_text))
+        chars = len(urdf_text)
+        self.get_logger().info(f"published SOLO12 URDF ({chars} chars) on {self._publisher.topic_name}")
+
+
+def main(args: list[str] | None = None) -> None:
+    try:
+        # Sphere feet: the description names the collision model the simulators run.
+        urdf_text = solo12_urdf_text()
+    except RobotModelNotFound as error:
+        print(f"description_node: {error}", file=sys.stderr)
+        sys.exit(1)
+    rclpy.init(args=args)
+    node = DescriptionNode(urdf_text)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -29,14 +29,28 @@ class RobotModelNotFound(RuntimeError):
     """The SOLO12 URDF could not be found; the message says how to fix it."""
 
 
+def _share_from_ament_index() -> Path | None:
+    # The apt route: ros-jazzy-example-robot-data registers itself in the ament index.
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:
+        return None
+    try:
+        return Path(get_package_share_directory(DISTRIBUTION))
+    except PackageNotFoundError:
+        return None
+
+
 def example_robot_data_share(share_dir: Path | None = None) -> Path:
-    """share/example-robot-data of the installed wheel (or `share_dir`, for tests and other installs)."""
+    """share/example-robot-data of the installed wheel or ROS package (or `share_dir`, for tests)."""
     if share_dir is None:
         try:
             dist = importlib.metadata.distribution(DISTRIBUTION)
+            share_dir = Path(str(dist.locate_file(SHARE_RELPATH)))
         except importlib.metadata.PackageNotFoundError:
-            raise RobotModelNotFound(f"{DISTRIBUTION} is not installed; {INSTALL_HINT}") from None
-        share_dir = Path(str(dist.locate_file(SHARE_RELPATH)))
+            share_dir = _share_from_ament_index()
+        if share_dir is None:
+            raise RobotModelNotFound(f"{DISTRIBUTION} is not installed; {INSTALL_HINT}")
     return Path(share_dir).resolve()
 
 
