@@ -1,0 +1,211 @@
+"""Every console_script of every ROS package: built by colcon, found like `ros2 run`, clean on SIGINT.
+
+The workspace is built with colcon into a temporary folder (never the shared
+ros2_ws/install), then each executable declared in any ros2_ws/src/*/setup.py
+is looked up the way `ros2 run PKG EXE` does (the first AMENT_PREFIX_PATH
+entry whose ament index lists PKG, then lib/PKG/EXE), started with that
+install's environment on the test's own ROS domain, and interrupted with
+SIGINT once it is up. A node must then exit 0 within 5 s, without a Python
+traceback. An executable that cannot run here (e.g. a hardware driver with no
+robot) may instead exit by itself, non-zero, with a short reason.
+
+The list of executables is read from the setup.py files, so it grows by itself
+as nodes land.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import signal
+import subprocess
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from ros_harness import REPO, ros_env
+
+SRC = REPO / "ros2_ws" / "src"
+COLCON = REPO / ".venv" / "bin" / "colcon"
+SIGINT_EXIT_TIMEOUT_S = 5.0
+# How long a node may take to appear in the ROS graph on a loaded 2-core
+# machine (imports of torch, mujoco); a functional timeout, not a benchmark.
+STARTUP_TIMEOUT_S = 40.0
+# An executable that prints but never joins the graph gets this long after
+# its first output before the SIGINT.
+QUIET_GRACE_S = 2.0
+MAX_REASON_LINES = 3
+
+pytestmark = pytest.mark.ros
+
+
+def _package_name(package_dir: Path) -> str:
+    return ET.parse(package_dir / "package.xml").getroot().findtext("name").strip()
+
+
+def _console_scripts(setup_py: Path) -> list[str]:
+    """Executable names from the console_scripts entry points of one setup.py (parsed, not run)."""
+    tree = ast.parse(setup_py.read_text(), filename=str(setup_py))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "setup":
+            for keyword in node.keywords:
+                if keyword.arg == "entry_points":
+                    try:
+                        entry_points = ast.literal_eval(keyword.value)
+                    except ValueError as error:
+                        raise AssertionError(f"{setup_py}: entry_points must be a literal dict") from error
+                    scripts = entry_points.get("console_scripts", [])
+                    return [spec.split("=", 1)[0].strip() for spec in scripts if spec.strip()]
+            return []
+    raise AssertionError(f"{setup_py}: no setup() call found")
+
+
+def declared_executables() -> list[tuple[str, str]]:
+    found = []
+    for setup_py in sorted(SRC.glob("*/setup.py")):
+        package = _package_name(setup_py.parent)
+        found += [(package, exe) for exe in _console_scripts(setup_py)]
+    return found
+
+
+EXECUTABLES = declared_executables()
+
+
+def test_every_package_is_listed():
+    # A package without console scripts still has to parse; the list is not empty once one node exists.
+    packages = {_package_name(p.parent) for p in SRC.glob("*/setup.py")}
+    assert "solo12_description" in packages
+    assert ("solo12_description", "description_node") in EXECUTABLES
+
+
+@pytest.fixture(scope="module")
+def colcon_install(tmp_path_factory) -> Path:
+    """The workspace built by colcon into a fresh temporary folder; returns the install prefix."""
+    root = tmp_path_factory.mktemp("colcon")
+    cmd = [
+        str(COLCON),
+        "--log-base",
+        str(root / "log"),
+        "build",
+        "--base-paths",
+        str(SRC),
+        "--build-base",
+        str(root / "build"),
+        "--install-base",
+        str(root / "install"),
+        "--event-handlers",
+        "console_direct-",
+    ]
+    result = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, env=_env_without_repo_install())
+    assert result.returncode == 0, f"colcon build failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}"
+    return root / "install"
+
+
+def _env_without_repo_install() -> dict[str, str]:
+    """os.environ minus the repo's own ros2_ws/install, so only the temporary install is found."""
+    own = str(REPO / "ros2_ws" / "install")
+    env = dict(os.environ)
+    for var in ("AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH", "PYTHONPATH", "PATH", "LD_LIBRARY_PATH"):
+        if var in env:
+            kept = [p for p in env[var].split(os.pathsep) if p and not p.startswith(own)]
+            env[var] = os.pathsep.join(kept)
+    return env
+
+
+def _sourced_env(install: Path) -> dict[str, str]:
+    """The environment after `source install/setup.bash`."""
+    out = subprocess.run(
+        ["bash", "-c", f'set +u; source "{install}/setup.bash" && env -0'],
+        env=_env_without_repo_install(),
+        capture_output=True,
+        check=True,
+    ).stdout
+    pairs = (item.split(b"=", 1) for item in out.split(b"\0") if b"=" in item)
+    return {k.decode(): v.decode() for k, v in pairs}
+
+
+def _ros2_run_lookup(env: dict[str, str], package: str, executable: str) -> Path:
+    """What `ros2 run` resolves: the first prefix whose ament index lists the package, then lib/PKG/EXE."""
+    for prefix in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        marker = Path(prefix) / "share" / "ament_index" / "resource_index" / "packages" / package
+        if prefix and marker.is_file():
+            return Path(prefix) / "lib" / package / executable
+    raise AssertionError(f"package {package} is in no ament index on AMENT_PREFIX_PATH")
+
+
+def _graph_nodes(probe) -> set[str]:
+    return {name for name, _ns in probe.node.get_node_names_and_namespaces()}
+
+
+@pytest.mark.parametrize(("package", "executable"), EXECUTABLES, ids=[f"{p}/{e}" for p, e in EXECUTABLES])
+def test_console_script_runs_and_stops_cleanly(
+    colcon_install, domain_id, probe, tmp_path, package, executable
+):
+    env = _sourced_env(colcon_install)
+    path = _ros2_run_lookup(env, package, executable)
+    assert path.is_relative_to(colcon_install), f"{path} is not from the temporary install"
+    assert path.is_file() and os.access(path, os.X_OK), (
+        f"`ros2 run {package} {executable}`: no executable {path}"
+    )
+
+    env.update(ros_env(domain_id))
+    before = _graph_nodes(probe)
+    log_path = tmp_path / f"{executable}.log"
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(
+            [str(path)],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    try:
+        up = _wait_until_up(proc, probe, before, log_path)
+        output = log_path.read_text(errors="replace")
+        if proc.poll() is not None:
+            _assert_exited_with_reason(proc.returncode, output, f"{package}/{executable}")
+            return
+        assert up, f"{package}/{executable} neither joined the ROS graph nor printed in {STARTUP_TIMEOUT_S} s"
+        proc.send_signal(signal.SIGINT)
+        try:
+            rc = proc.wait(timeout=SIGINT_EXIT_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"{package}/{executable} still running {SIGINT_EXIT_TIMEOUT_S} s after SIGINT")
+        output = log_path.read_text(errors="replace")
+        assert "Traceback" not in output, f"{package}/{executable} printed a traceback:\n{output[-3000:]}"
+        assert rc == 0, f"{package}/{executable} exited {rc} on SIGINT (must be 0):\n{output[-3000:]}"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def _wait_until_up(proc: subprocess.Popen, probe, before: set[str], log_path: Path) -> bool:
+    """True once a new node is in the graph (or output appeared and a grace passed); False on timeout."""
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    first_output_at = None
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            return False
+        if _graph_nodes(probe) - before:
+            # Joined the graph; let it finish its constructor before the signal.
+            probe.spin_for(0.5)
+            return True
+        if first_output_at is None and log_path.stat().st_size > 0:
+            first_output_at = time.monotonic()
+        if first_output_at is not None and time.monotonic() - first_output_at > QUIET_GRACE_S:
+            return True
+        probe.spin_for(0.1)
+    return False
+
+
+def _assert_exited_with_reason(rc: int, output: str, name: str) -> None:
+    lines = [line for line in output.splitlines() if line.strip()]
+    assert rc != 0, f"{name} exited 0 by itself before any SIGINT: a node should keep running"
+    assert "Traceback" not in output, f"{name} exited {rc} with a traceback:\n{output[-3000:]}"
+    assert lines, f"{name} exited {rc} without saying why"
+    assert len(lines) <= MAX_REASON_LINES, (
+        f"{name} exited {rc}; the reason should be one line:\n{output[-3000:]}"
+    )
