@@ -21,7 +21,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-
+            "pd_bridge_node = solo12_pd_bridge.pd_bridge_node:main",
+            "hardware_node = solo12_pd_bridge.hardware_node:main",
         ],
     },
 )
