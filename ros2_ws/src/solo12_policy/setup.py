@@ -21,7 +21,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-
+            "policy_node = solo12_policy.policy_node:main",
         ],
     },
 )

@@ -1,0 +1,257 @@
+"""policy_node: the 100 Hz locomotion policy between the sensors and the PD bridge.
+
+Subscribes joint_states, imu, odom, height_map, cmd_vel; publishes joint_targets
+(JointState, position q* = NOMINAL + ACTION_SCALE * action, header.stamp = the
+stamp of the joint state used) and diagnostics at 1 Hz. The logic is in
+policy_runtime (ROS-free); this file adapts messages and time.
+
+Timing: a dedicated thread paced by absolute deadlines (rate_loop.RateLoop)
+runs the policy; the executor thread only stores incoming messages. Targets are
+published only while every input is fresh (see policy_runtime); otherwise
+nothing is published and the bridge's target watchdog damps the robot.
+
+Parameters: policy (bundle dir; empty = the shipped policies/solo12_flat, see
+shipped_policy), the input timeouts, cmd_vel_timeout_s, stats_window_ticks.
+A missing, corrupt or mismatched bundle: one log line with the reason, exit code 1.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Image, Imu, JointState
+from solo12_description import constants as C
+
+from solo12_policy.bundle import BundleError, load_bundle
+from solo12_policy.command_filter import CommandFilter
+from solo12_policy.loop_stats import RollingStats
+from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, StepResult, Timeouts
+from solo12_policy.rate_loop import RateLoop
+from solo12_policy.shipped_policy import default_policy_dir
+
+INPUTS = ("joint_states", "imu", "odom", "height_map", "cmd_vel")
+LOG_THROTTLE_S = 1.0
+
+
+class PolicyLoadError(RuntimeError):
+    """The policy bundle can't be run; str() is the one-line reason."""
+
+
+class PolicyNode(Node):
+    def __init__(self) -> None:
+        super().__init__("policy_node")
+        p = self.declare_parameter
+        policy = p("policy", "", _desc("policy bundle dir; empty: the shipped policies/solo12_flat")).value
+        timeouts = Timeouts(
+            joint_state_s=p(
+                "joint_state_timeout_s", 0.05, _desc("joint_states older: publish nothing")
+            ).value,
+            imu_s=p("imu_timeout_s", 0.05, _desc("imu older: publish nothing")).value,
+            odom_s=p("odom_timeout_s", 0.1, _desc("odom older: publish nothing")).value,
+            height_map_s=p(
+                "height_map_timeout_s", 0.1, _desc("height_map older: flat-ground fallback")
+            ).value,
+        )
+        cmd_timeout_s = p(
+            "cmd_vel_timeout_s", 0.5, _desc("cmd_vel silence after which the command is 0")
+        ).value
+        window = p("stats_window_ticks", 100, _desc("ticks the timing statistics cover (100 = 1 s)")).value
+
+        self.policy_dir = policy or str(default_policy_dir())
+        try:
+            bundle = load_bundle(self.policy_dir)
+        except BundleError as exc:
+            raise PolicyLoadError(f"cannot run policy bundle {self.policy_dir}: {exc}") from None
+        rate_hz = float(bundle.metadata["policy_rate_hz"])
+        self.runtime = PolicyRuntime(
+            bundle, bundle.term_names, timeouts, CommandFilter(timeout_s=cmd_timeout_s)
+        )
+
+        self.inference_ms = RollingStats(window)
+        self.latency_ms = RollingStats(window)  # joint state received -> targets published
+        self.rejected = dict.fromkeys(INPUTS, 0)
+        self.last_rejection = dict.fromkeys(INPUTS, "")
+        self.published = 0
+        self.withheld = 0
+        self.last_withheld_reason = ""
+        self.height_map_fallbacks = 0
+        self._published_at_last_diag = 0
+
+        self.targets_pub = self.create_publisher(JointState, "joint_targets", 1)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        sensor = qos_profile_sensor_data
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, sensor)
+        self.create_subscription(Imu, "imu", self._on_imu, sensor)
+        self.create_subscription(Odometry, "odom", self._on_odom, sensor)
+        self.create_subscription(Image, "height_map", self._on_height_map, sensor)
+        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.loop = RateLoop(1.0 / rate_hz, self._tick, stats_capacity=window, name="policy_loop")
+        self.loop.start()
+        self.get_logger().info(
+            f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
+            f"{bundle.obs_size} values, {rate_hz:g} Hz"
+        )
+
+    # --- inputs (executor thread) ----------------------------------------------------------------
+    def _reject(self, source: str, reason: str) -> None:
+        self.rejected[source] += 1
+        self.last_rejection[source] = reason
+        self.get_logger().warn(f"rejected {source}: {reason}", throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            self.runtime.on_joint_state(
+                msg.name, msg.position, msg.velocity, msg.header.stamp, time.monotonic()
+            )
+        except InputRejected as exc:
+            self._reject("joint_states", str(exc))
+
+    def _on_imu(self, msg: Imu) -> None:
+        o, w = msg.orientation, msg.angular_velocity
+        try:
+            self.runtime.on_imu((o.x, o.y, o.z, o.w), (w.x, w.y, w.z), time.monotonic())
+        except InputRejected as exc:
+            self._reject("imu", str(exc))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        try:
+            self.runtime.on_odom((p.x, p.y, p.z), (v.x, v.y, v.z), time.monotonic())
+        except InputRejected as exc:
+            self._reject("odom", str(exc))
+
+    def _on_height_map(self, msg: Image) -> None:
+        try:
+            if msg.encoding != "32FC1" or (msg.height, msg.width) != C.HEIGHT_MAP_SHAPE:
+                raise InputRejected(
+                    f"expected 32FC1 {C.HEIGHT_MAP_SHAPE[0]}x{C.HEIGHT_MAP_SHAPE[1]}, "
+                    f"got {msg.encoding} {msg.height}x{msg.width}"
+                )
+            if len(msg.data) != 4 * C.HEIGHT_MAP_SIZE:
+                raise InputRejected(f"expected {4 * C.HEIGHT_MAP_SIZE} bytes, got {len(msg.data)}")
+            dtype = ">f4" if msg.is_bigendian else "<f4"
+            heights = np.frombuffer(bytes(msg.data), dtype=dtype)
+            self.runtime.on_height_map(heights, time.monotonic())
+        except InputRejected as exc:
+            self._reject("height_map", str(exc))
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        update = self.runtime.on_cmd_vel(msg.linear.x, msg.linear.y, msg.angular.z, time.monotonic())
+        if not update.accepted:
+            self._reject("cmd_vel", update.reason)
+        elif update.clipped_axes:
+            self.get_logger().warn(update.reason, throttle_duration_sec=LOG_THROTTLE_S)
+
+    # --- the 100 Hz tick (loop thread) -----------------------------------------------------------
+    def _tick(self, now_s: float) -> None:
+        result = self.runtime.step(now_s)
+        if result.q_target_rad is None:
+            self.withheld += 1
+            self.last_withheld_reason = result.reason
+            self.get_logger().warn(
+                f"no joint_targets published: {result.reason}", throttle_duration_sec=LOG_THROTTLE_S
+            )
+            return
+        self._publish_targets(result)
+        self.latency_ms.add((time.monotonic() - result.joint_received_s) * 1e3)
+        self.inference_ms.add(result.inference_s * 1e3)
+        if result.height_map_stale:
+            self.height_map_fallbacks += 1
+            self.get_logger().warn(
+                f"height_map stale ({_ms(result.height_map_age_s)} ms): flat ground under the base assumed",
+                throttle_duration_sec=LOG_THROTTLE_S,
+            )
+
+    def _publish_targets(self, result: StepResult) -> None:
+        msg = JointState()
+        msg.header.stamp = result.joint_stamp
+        msg.name = list(C.JOINT_NAMES)
+        msg.position = result.q_target_rad.tolist()
+        self.targets_pub.publish(msg)
+        self.published += 1
+
+    # --- diagnostics (executor thread, 1 Hz) -----------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        values = {"policy": self.policy_dir, "published": str(self.published), "withheld": str(self.withheld)}
+        values.update(self.inference_ms.summary().as_dict("inference", "ms"))
+        values.update(self.latency_ms.summary().as_dict("latency", "ms"))
+        values.update(self.loop.period_error_ms.summary().as_dict("period_err", "ms"))
+        period = self.loop.period_ms.summary()
+        values["loop_hz"] = f"{1e3 / period.mean:.2f}" if period.count else "0"
+        values["skipped_ticks"] = str(self.loop.skipped_ticks)
+        height_age_s = self.runtime.height_map_age_s(time.monotonic())
+        values["height_map_age_ms"] = _ms(height_age_s)
+        values["height_map_fallback_ticks"] = str(self.height_map_fallbacks)
+        for source in INPUTS:
+            values[f"rejected_{source}"] = str(self.rejected[source])
+            if self.last_rejection[source]:
+                values[f"last_rejected_{source}"] = self.last_rejection[source]
+        status = DiagnosticStatus(name="policy_node: loop", hardware_id="solo12")
+        published_since_last = self.published - self._published_at_last_diag
+        self._published_at_last_diag = self.published
+        if self.loop.error is not None:
+            status.level, status.message = DiagnosticStatus.ERROR, f"policy loop stopped: {self.loop.error}"
+        elif published_since_last == 0:
+            status.level, status.message = (
+                DiagnosticStatus.WARN,
+                f"not publishing: {self.last_withheld_reason}",
+            )
+        elif self.runtime.uses_heights and height_age_s > self.runtime.timeouts.height_map_s:
+            status.level, status.message = DiagnosticStatus.WARN, "height_map stale: flat-ground fallback"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "publishing joint_targets"
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+        if self.loop.error is not None:
+            # A dead loop publishes nothing; end the node so a supervisor sees it (exit code 1).
+            self.get_logger().fatal(f"policy loop stopped: {self.loop.error!r}; shutting down")
+            rclpy.try_shutdown()
+
+    def destroy_node(self) -> None:
+        self.loop.stop()
+        super().destroy_node()
+
+
+def _desc(text: str):
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    return ParameterDescriptor(description=text)
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f}" if np.isfinite(seconds) else "inf"
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    try:
+        node = PolicyNode()
+    except PolicyLoadError as exc:
+        rclpy.logging.get_logger("policy_node").fatal(str(exc))
+        rclpy.try_shutdown()
+        sys.exit(1)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if node.loop.error is not None:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,222 @@
+"""What the policy node does at 100 Hz, without ROS: inputs in, checked, observation, action, targets.
+
+The node's callbacks hand every message to one `on_*` method; each either
+stores the input (with the monotonic time it arrived) or raises InputRejected
+with a one-line reason and leaves the previous good input in place. `step(now_s)`
+then builds the observation the bundle names (solo12_policy.obs_spec), runs the
+policy and returns joint targets q* = NOMINAL_JOINT_POS + ACTION_SCALE_RAD * action,
+or None with the reason why nothing may be published:
+
+- joint states, IMU older than 50 ms, odom older than 100 ms (or never received):
+  publish nothing. The bridge's target watchdog (50 ms) then puts the robot in
+  damping, which is the safe answer to a dead sensor.
+- height map older than 0.1 s (or never received) while the bundle needs heights:
+  *fallback*, not a stop: flat ground at the nominal base height under the robot,
+  h = base_z - NOMINAL_BASE_HEIGHT_M for every grid point (so the height term is
+  0, what the policy sees standing on flat ground). The step reports it
+  (`height_map_stale`) so the node warns and the diagnostics say so.
+- non-finite action from the policy: nothing published, the previous action is reset
+  to zero so one bad output does not feed back.
+
+Thread use: the node's executor thread calls on_*, its loop thread calls step; a
+lock guards the stored inputs (copied out under the lock, computed outside it).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from solo12_description import constants as C
+from solo12_pd_bridge.joint_order import JointNameError, name_permutation, ordered
+
+from solo12_policy import obs_spec
+from solo12_policy.command_filter import CommandFilter, CommandUpdate
+
+JOINT_STATE_TIMEOUT_S = 0.05
+IMU_TIMEOUT_S = 0.05
+ODOM_TIMEOUT_S = 0.1
+HEIGHT_MAP_TIMEOUT_S = 0.1
+
+
+class InputRejected(ValueError):
+    """A message the policy must not use; str() is a one-line reason."""
+
+
+@dataclass(frozen=True)
+class Timeouts:
+    joint_state_s: float = JOINT_STATE_TIMEOUT_S
+    imu_s: float = IMU_TIMEOUT_S
+    odom_s: float = ODOM_TIMEOUT_S
+    height_map_s: float = HEIGHT_MAP_TIMEOUT_S
+
+
+@dataclass(frozen=True)
+class StepResult:
+    q_target_rad: np.ndarray | None  # (12,) in JOINT_NAMES order; None: publish nothing
+    reason: str  # why nothing is published ('' when targets are given)
+    joint_stamp: object = None  # the stamp of the joint-state message used (opaque to the runtime)
+    joint_received_s: float = float("nan")  # when that joint state arrived (monotonic s)
+    inference_s: float = float("nan")
+    height_map_stale: bool = False
+    height_map_age_s: float = float("inf")
+
+
+def _finite(name: str, values: Sequence[float], size: int) -> np.ndarray:
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape != (size,):
+        raise InputRejected(f"{name}: expected {size} values, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise InputRejected(f"{name}: non-finite value {array.tolist()}")
+    return array
+
+
+class PolicyRuntime:
+    """Latest inputs + the policy; `step` gives the targets for one 10 ms tick."""
+
+    def __init__(
+        self,
+        policy,  # object with .act(obs) -> (12,) action
+        term_names: Sequence[str],
+        timeouts: Timeouts = Timeouts(),  # noqa: B008 (frozen dataclass: immutable default)
+        command_filter: CommandFilter | None = None,
+        nominal_joint_pos: np.ndarray = C.NOMINAL_JOINT_POS,
+        action_scale_rad: float = C.ACTION_SCALE_RAD,
+        clock=time.monotonic,
+    ) -> None:
+        self.policy = policy
+        obs_spec.spec_terms(term_names)  # unknown or reordered names fail here, not at the first tick
+        self.term_names = tuple(term_names)
+        self.uses_heights = "heights" in self.term_names
+        self.timeouts = timeouts
+        self.commands = command_filter or CommandFilter()
+        self.nominal = np.asarray(nominal_joint_pos, dtype=np.float64).copy()
+        self.action_scale = float(action_scale_rad)
+        self.clock = clock
+        self.last_action = np.zeros(C.NUM_JOINTS)
+        self._lock = threading.Lock()
+        self._joint: tuple[np.ndarray, np.ndarray, object, float] | None = None  # q, dq, stamp, t
+        self._imu: tuple[np.ndarray, np.ndarray, float] | None = None  # quat xyzw, gyro, t
+        self._odom: tuple[np.ndarray, np.ndarray, float] | None = None  # pos, lin vel body, t
+        self._heights: tuple[np.ndarray, float] | None = None  # (693,), t
+        self._perm_cache: tuple[tuple[str, ...], np.ndarray] | None = None
+
+    # --- inputs (executor thread) ----------------------------------------------------------------
+    def on_joint_state(
+        self,
+        names: Sequence[str],
+        position: Sequence[float],
+        velocity: Sequence[float],
+        stamp: object,
+        now_s: float,
+    ) -> None:
+        names = tuple(names)
+        if self._perm_cache is not None and self._perm_cache[0] == names:
+            perm = self._perm_cache[1]
+        else:
+            try:
+                perm = name_permutation(names)
+            except JointNameError as exc:
+                raise InputRejected(f"joint_states: {exc}") from None
+            self._perm_cache = (names, perm)
+        try:
+            q = ordered(position, perm, len(names), "joint_states.position")
+            dq = ordered(velocity, perm, len(names), "joint_states.velocity")
+        except ValueError as exc:
+            raise InputRejected(str(exc)) from None
+        with self._lock:
+            self._joint = (q, dq, stamp, now_s)
+
+    def on_imu(self, quat_xyzw: Sequence[float], gyro_radps: Sequence[float], now_s: float) -> None:
+        quat = _finite("imu.orientation", quat_xyzw, 4)
+        if not 0.5 < float(np.linalg.norm(quat)) < 1.5:
+            raise InputRejected(f"imu.orientation: not a unit quaternion (norm {np.linalg.norm(quat):.3f})")
+        gyro = _finite("imu.angular_velocity", gyro_radps, 3)
+        with self._lock:
+            self._imu = (quat, gyro, now_s)
+
+    def on_odom(self, position_m: Sequence[float], lin_vel_body_mps: Sequence[float], now_s: float) -> None:
+        pos = _finite("odom.pose.position", position_m, 3)
+        vel = _finite("odom.twist.linear", lin_vel_body_mps, 3)
+        with self._lock:
+            self._odom = (pos, vel, now_s)
+
+    def on_height_map(self, heights_m: np.ndarray, now_s: float) -> None:
+        heights = np.asarray(heights_m, dtype=np.float64).reshape(-1)
+        if heights.size != C.HEIGHT_MAP_SIZE:
+            raise InputRejected(f"height_map: expected {C.HEIGHT_MAP_SIZE} heights, got {heights.size}")
+        if not np.all(np.isfinite(heights)):
+            raise InputRejected(f"height_map: {int(np.sum(~np.isfinite(heights)))} non-finite heights")
+        with self._lock:
+            self._heights = (heights, now_s)
+
+    def on_cmd_vel(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float, now_s: float) -> CommandUpdate:
+        with self._lock:
+            return self.commands.update(vx_mps, vy_mps, yaw_rate_radps, now_s)
+
+    # --- the tick (loop thread) ------------------------------------------------------------------
+    def height_map_age_s(self, now_s: float) -> float:
+        heights = self._heights
+        return float("inf") if heights is None else now_s - heights[1]
+
+    def step(self, now_s: float) -> StepResult:
+        with self._lock:
+            joint, imu, odom, heights = self._joint, self._imu, self._odom, self._heights
+            command = self.commands.command(now_s)
+        t = self.timeouts
+        stale = []
+        for name, entry, timeout in (
+            ("joint_states", joint, t.joint_state_s),
+            ("imu", imu, t.imu_s),
+            ("odom", odom, t.odom_s),
+        ):
+            if entry is None:
+                stale.append(f"{name} never received")
+            elif now_s - entry[-1] > timeout:
+                stale.append(f"{name} {1e3 * (now_s - entry[-1]):.0f} ms old (> {1e3 * timeout:.0f} ms)")
+        if stale:
+            return StepResult(None, "stale input: " + "; ".join(stale))
+        q, dq, stamp, joint_t = joint
+        quat, gyro, _ = imu
+        pos, lin_vel, _ = odom
+        height_age = float("inf") if heights is None else now_s - heights[1]
+        height_stale = self.uses_heights and height_age > t.height_map_s
+        terrain = None
+        if self.uses_heights:
+            if height_stale:
+                terrain = np.full(C.HEIGHT_MAP_SIZE, pos[2] - C.NOMINAL_BASE_HEIGHT_M)
+            else:
+                terrain = heights[0]
+        state = obs_spec.RobotState(
+            base_pos_m=pos,
+            base_quat_xyzw=quat,
+            base_lin_vel_body_mps=lin_vel,
+            base_ang_vel_body_radps=gyro,
+            joint_pos_rad=q,
+            joint_vel_radps=dq,
+        )
+        try:
+            obs = obs_spec.build_observation(state, command, self.last_action, terrain, self.term_names)
+            start = self.clock()
+            action = np.array(self.policy.act(obs), dtype=np.float64).reshape(-1)
+            inference_s = self.clock() - start
+        except ValueError as exc:  # the bundle refuses a non-finite output with ValueError
+            self.last_action = np.zeros(C.NUM_JOINTS)
+            return StepResult(None, f"policy step failed: {exc}")
+        if action.shape != (C.NUM_JOINTS,) or not np.all(np.isfinite(action)):
+            self.last_action = np.zeros(C.NUM_JOINTS)
+            return StepResult(None, f"policy output not 12 finite values: {action[:12].tolist()}")
+        self.last_action = action
+        q_target = self.nominal + self.action_scale * action
+        return StepResult(
+            q_target_rad=q_target,
+            reason="",
+            joint_stamp=stamp,
+            joint_received_s=joint_t,
+            inference_s=inference_s,
+            height_map_stale=height_stale,
+            height_map_age_s=height_age,
+        )
