@@ -141,6 +141,11 @@ def test_mujoco_sensors_at_home_in_the_air(mj_model):
     assert read["HR_FOOT_pos"][0] < 0 and read["HR_FOOT_pos"][1] < 0
 
 
+def test_unknown_friction_model_is_refused():
+    with pytest.raises(ValueError, match="friction_model"):
+        mujoco_model.build_spec(friction_model="sticky")
+
+
 def test_floor_is_optional():
     spec = mujoco_model.build_spec(floor=False)
     assert mujoco_model.FLOOR_GEOM not in [g.name for g in spec.geoms]
@@ -195,9 +200,9 @@ def _roll_pitch(quat_xyzw: np.ndarray) -> tuple[float, float]:
     return float(roll), float(pitch)
 
 
-def _stand_mujoco() -> tuple[np.ndarray, np.ndarray]:
-    """(base z per 5 ms step over the stand, final base quat x y z w), MuJoCo actuators doing the PD."""
-    model = mujoco_model.build_model(timestep_s=0.005)
+def _stand_mujoco(friction_model: str) -> tuple[np.ndarray, np.ndarray]:
+    """(base z, (roll, pitch)) per 5 ms step over the stand, MuJoCo's actuators doing the PD."""
+    model = mujoco_model.build_model(timestep_s=0.005, friction_model=friction_model)
     data = mujoco.MjData(model)
     mujoco_model.reset_to_home(model, data)  # base at 0.25 m, ctrl = nominal pose
     heights, tilts = [], []
@@ -211,7 +216,7 @@ def _stand_mujoco() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stand_pybullet(client: int) -> tuple[np.ndarray, np.ndarray]:
-    """Same in PyBullet: pd_torque applied as joint torques every 1 ms step."""
+    """(base z, (roll, pitch)) per 1 ms step in PyBullet, pd_torque applied as joint torques."""
     robot = pybullet_model.load_solo12(client)  # base at 0.25 m, nominal pose
     robot.disable_default_motors()
     heights, tilts = [], []
@@ -226,8 +231,9 @@ def _stand_pybullet(client: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(heights), np.array(tilts)
 
 
-def test_robot_stands_five_seconds_in_both_engines_at_the_same_height(pb_client):
-    mj_heights, mj_tilts = _stand_mujoco()
+@pytest.mark.parametrize("friction_model", mujoco_model.FRICTION_MODELS)
+def test_robot_stands_five_seconds_in_both_engines_at_the_same_height(pb_client, friction_model):
+    mj_heights, mj_tilts = _stand_mujoco(friction_model)
     pb_heights, pb_tilts = _stand_pybullet(pb_client)
     for heights, tilts in ((mj_heights, mj_tilts), (pb_heights, pb_tilts)):
         assert heights.min() > 0.15, "the base sank or fell"

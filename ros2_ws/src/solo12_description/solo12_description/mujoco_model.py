@@ -58,8 +58,13 @@ TOUCH_SITE_RADIUS_M = 1.25 * C.FOOT_RADIUS_M
 # MuJoCo's soft contacts let a loaded foot creep sideways even well inside the
 # friction cone: with Kp 3 the splayed legs then slide apart and the standing
 # base sinks from 0.176 m to 0.143 m over 5 s (PyBullet and the real robot
-# stay at 0.176 m). Three no-slip iterations remove the creep for a few us.
+# stay at 0.176 m). Two remedies, chosen by build_spec(friction_model=...):
+# "noslip": three no-slip iterations remove the creep for a few us (CPU);
+# "elliptic": elliptic cones with impratio 100 slow it to < 1 mm/s, for MuJoCo
+# Warp, which has no no-slip solver.
+FRICTION_MODELS = ("noslip", "elliptic")
 NOSLIP_ITERATIONS = 3
+ELLIPTIC_IMPRATIO = 100.0
 
 
 def _urdf_with_mujoco_compiler() -> str:
@@ -138,9 +143,14 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
 
 
 def build_spec(
-    floor: bool = True, timestep_s: float = 0.005, noslip_iterations: int = NOSLIP_ITERATIONS
+    floor: bool = True, timestep_s: float = 0.005, friction_model: str = "noslip"
 ) -> mujoco.MjSpec:
-    """The SOLO12 as an MjSpec: free base, actuators, sensors, optional flat floor."""
+    """The SOLO12 as an MjSpec: free base, actuators, sensors, optional flat floor.
+
+    friction_model: "noslip" (CPU MuJoCo) or "elliptic" (MuJoCo Warp); see FRICTION_MODELS.
+    """
+    if friction_model not in FRICTION_MODELS:
+        raise ValueError(f"friction_model {friction_model!r}: expected one of {FRICTION_MODELS}")
     spec = mujoco.MjSpec.from_string(_urdf_with_mujoco_compiler())
     spec.modelname = "solo12"
     spec.option.timestep = timestep_s
@@ -148,7 +158,11 @@ def build_spec(
     # the 30 g shanks at the 5 ms training step.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, -C.GRAVITY_M_S2]
-    spec.option.noslip_iterations = noslip_iterations
+    if friction_model == "noslip":
+        spec.option.noslip_iterations = NOSLIP_ITERATIONS
+    else:
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = ELLIPTIC_IMPRATIO
 
     base = spec.body(C.BASE_LINK)
     base.add_freejoint(name=ROOT_JOINT)
