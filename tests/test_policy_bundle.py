@@ -236,3 +236,14 @@ def test_normaliser_needs_both_parts_and_positive_std(tmp_path):
         save_bundle(tmp_path / "a", layers, "elu", obs_mean=np.zeros(48), term_names=BASELINE)
     with pytest.raises(BundleError, match="obs_std has entries <= 0"):
         save_bundle(tmp_path / "b", layers, "elu", np.zeros(48), np.zeros(48), term_names=BASELINE)
+
+
+def test_bench_checks_exactness_and_ends_with_the_summary_line(tmp_path, capsys):
+    from solo12_policy import bench_inference
+
+    assert bench_inference.main(["--random", "--calls", "50", "--warmup", "5"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    values = dict(pair.split("=") for pair in last.split())
+    assert list(values)[-2:] == ["inference_us_median", "inference_us_p99"]
+    assert float(values["max_abs_err"]) <= 1e-5 and values["policy"] == "random"
+    assert float(values["inference_us_median"]) > 0.0

@@ -193,11 +193,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"fast path differs from the reference by more than {EXACT_TOLERANCE}", file=sys.stderr)
         return 1
 
+    # Timed calls cycle through a few observations (as the node sees a new one each tick);
+    # hundreds would keep ~0.8 MB of inputs in the cache the 2.2 MB of weights compete for.
+    timed = observations[:16]
     print(f"timing {args.calls} calls after {args.warmup} warm-up calls, batch 1:")
     if args.compare:
         for name, call in alternatives(bundle).items():
-            print_summary(name, summary(time_calls(call, observations, min(args.calls, 5000), args.warmup)))
-    stats = summary(time_calls(bundle.act, observations, args.calls, args.warmup))
+            print_summary(name, summary(time_calls(call, timed, min(args.calls, 5000), args.warmup)))
+    stats = summary(time_calls(bundle.act, timed, args.calls, args.warmup))
     print_summary("PolicyBundle.act (fast)", stats)
     print(
         f"policy={label} backend=numpy_float32_gemv calls={args.calls} max_abs_err={error:.1e} "

@@ -12,6 +12,14 @@ per ufunc) is the rest. So: one BLAS gemv per layer into preallocated
 buffers, the bias folded into the matrix (the input buffer carries a trailing
 1.0), and activations in place with no temporaries. torch (set_num_threads(1),
 inference_mode, TorchScript) measures slower at batch 1 here.
+
+The floor: one core has 2 MB of L2. The 741x512 layer alone (1.5 MB) runs
+from L2 in ~16-20 us; all four layers (2.18 MB) no longer fit, so part of
+every call streams from L3 (~30 GB/s) and the gemvs together take ~40 us.
+Splitting the first layer into chunks visited in alternating order gained
+under 5 %, not worth the code. Fewer bytes would need fp16 or bf16 weights: on a
+random bundle of the real shape they miss the float64 reference by 4e-5 and
+4e-4 (tolerance 1e-5), and numpy has no fp16 BLAS to run them fast anyway.
 """
 
 import ctypes
@@ -108,7 +116,7 @@ class FastMlp:
         # buffers[i] = [input of layer i, 1.0]; the output of layer i is written into buffers[i + 1][:-1].
         self._buffers = [np.ones(size + 1, dtype=np.float32) for size in self.layer_sizes]
         self._outputs = [self._buffers[i + 1][:-1] for i in range(len(layers))]
-        self._masks = [np.empty(size, dtype=bool) for size in self.layer_sizes[1:]]
+        self._scratch = [np.empty(size, dtype=np.float32) for size in self.layer_sizes[1:]]
         self._input = self._buffers[0][:-1]
         if obs_mean is None:
             self._mean = self._inv_std = None
@@ -116,10 +124,13 @@ class FastMlp:
             self._mean = np.ascontiguousarray(obs_mean, dtype=np.float32)
             self._inv_std = (1.0 / np.asarray(obs_std, dtype=np.float64)).astype(np.float32)
 
-    def _activate_inplace(self, h: np.ndarray, mask: np.ndarray) -> None:
+    def _activate_inplace(self, h: np.ndarray, scratch: np.ndarray) -> None:
         if self.activation == "elu":
-            np.less(h, 0.0, out=mask)
-            np.expm1(h, out=h, where=mask)  # only the negative entries change
+            # ELU(h) = max(h, expm1(min(h, 0))), as expm1(h) > h for h < 0: three ufunc calls,
+            # about half the time of a mask plus expm1(where=) here.
+            np.minimum(h, 0.0, out=scratch)
+            np.expm1(scratch, out=scratch)
+            np.maximum(h, scratch, out=h)
         elif self.activation == "relu":
             np.maximum(h, 0.0, out=h)
         else:
@@ -137,7 +148,7 @@ class FastMlp:
             out = self._outputs[i]
             np.dot(self._buffers[i], matrix, out=out)
             if i < last:
-                self._activate_inplace(out, self._masks[i])
+                self._activate_inplace(out, self._scratch[i])
         return self._outputs[last]
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
@@ -151,8 +162,7 @@ class FastMlp:
             h += bias
             if i < last:
                 if self.activation == "elu":
-                    negative = h < 0.0
-                    np.expm1(h, out=h, where=negative)
+                    np.maximum(h, np.expm1(np.minimum(h, 0.0)), out=h)
                 elif self.activation == "relu":
                     np.maximum(h, 0.0, out=h)
                 else:
