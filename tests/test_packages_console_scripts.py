@@ -149,7 +149,9 @@ def test_console_script_runs_and_stops_cleanly(
         f"`ros2 run {package} {executable}`: no executable {path}"
     )
 
-    env.update(ros_env(domain_id))
+    # Only what the harness changes (own domain, localhost discovery): ros_env copies os.environ,
+    # whose PYTHONPATH and AMENT_PREFIX_PATH point at the repo's own install.
+    env.update({k: v for k, v in ros_env(domain_id).items() if os.environ.get(k) != v})
     before = _graph_nodes(probe)
     log_path = tmp_path / f"{executable}.log"
     with open(log_path, "w") as log:

@@ -17,7 +17,10 @@ setup(
     zip_safe=True,
     maintainer="SOLO12 stack developers",
     maintainer_email="dev@solo12-stack.org",
-    description="SOLO12 robot model generated from example-robot-data for MuJoCo and PyBullet, and the robot constants every other package imports.",
+    description=(
+        "SOLO12 robot model generated from example-robot-data for MuJoCo and PyBullet, "
+        "and the robot constants every other package imports."
+    ),
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

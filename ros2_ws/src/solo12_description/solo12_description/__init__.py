@@ -1,1 +1,4 @@
-"""SOLO12 robot model generated from example-robot-data for MuJoCo and PyBullet, and the robot constants every other package imports."""
+"""SOLO12 robot model generated from example-robot-data for MuJoCo and PyBullet.
+
+Also the robot constants every other package and training/ import.
+"""

@@ -78,6 +78,7 @@ def joint_index(name: str) -> int:
     except ValueError:
         raise KeyError(f"unknown SOLO12 joint {name!r}; expected one of {JOINT_NAMES}") from None
 
+
 # Height map around the base, yaw-aligned (paper Table II; legged_gym
 # measured_points): 33 points along x (forward) x 21 along y (left), flattened
 # with y fastest: index = ix * 21 + iy.
