@@ -1,0 +1,163 @@
+"""Physics backends of the vectorised env: N SOLO12s stepped in batch, read back from sensors only.
+
+The env talks to a backend through `PhysicsBackend` (set states, step joint targets for one policy
+step, read `StepResult`), so a MuJoCo Warp backend for CUDA can replace the CPU one without
+touching the env. The CPU backend uses one persistent `mujoco.rollout.Rollout` thread pool with
+one MjData per thread; the position actuators of the model are the PD law with the torque limit,
+evaluated every physics step, so ctrl = joint targets q* held for `decimation` steps.
+"""
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+from solo12_description import constants as C
+from solo12_description import mujoco_model
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel (no activations in this model)
+CONTACT_BODIES = (C.BASE_LINK,) + C.THIGH_LINKS
+
+
+@dataclass
+class StepResult:
+    """Batch state after one policy step; per-substep arrays where a max/mean over substeps matters."""
+
+    qpos: np.ndarray  # (N, 19) world: base xyz, quat wxyz, joints
+    qvel: np.ndarray  # (N, 18) free joint: world linear, base-frame angular; joints
+    base_lin_vel_local_mps: np.ndarray  # (N, 3)
+    base_gyro_radps: np.ndarray  # (N, 3)
+    joint_torque_nm: np.ndarray  # (N, 12) of the last substep
+    foot_pos_world_m: np.ndarray  # (N, 4, 3)
+    foot_vel_world_mps: np.ndarray  # (N, 4, 3)
+    foot_force_n: np.ndarray  # (N, 4) max over substeps
+    base_contact: np.ndarray  # (N,) bool, any substep
+    thigh_contact: np.ndarray  # (N, 4) bool, any substep
+
+
+class PhysicsBackend(Protocol):
+    num_envs: int
+    decimation: int
+    physics_dt_s: float
+
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
+
+    def add_base_velocity(self, env_ids: np.ndarray, delta_lin_vel_world_mps: np.ndarray) -> None: ...
+
+    def set_model_variant(self, env_ids: np.ndarray, variant_ids: np.ndarray) -> None: ...
+
+    def step(self, joint_targets_rad: np.ndarray) -> StepResult: ...
+
+    def close(self) -> None: ...
+
+
+def add_contact_sensors(spec: mujoco.MjSpec) -> None:
+    """Contact sensors (found count) on the base and thighs: the rollout API returns no mjData.contact."""
+    for body in CONTACT_BODIES:
+        spec.add_sensor(
+            name=body + "_contact",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            objname=body,
+            intprm=[1, 0, 1],  # data = found; no reduction; one slot
+        )
+
+
+def disable_self_collisions(model: mujoco.MjModel) -> None:
+    """Robot geoms collide with the world's geoms (floor, terrain) only, not with each other.
+
+    Measured under random actions: the leg-leg mesh pairs cost ~40 % of the step; walking
+    policies hardly touch leg to leg, and thigh/base contacts with the ground stay detected.
+    """
+    world = model.geom_bodyid == 0
+    model.geom_contype[:] = np.where(world, 0, 1)
+    model.geom_conaffinity[:] = np.where(world, 1, 0)
+
+
+class MujocoRolloutBackend:
+    """CPU backend: `models` are variants (friction, mass) of one model, each env uses one of them."""
+
+    def __init__(
+        self, models: list[mujoco.MjModel], num_envs: int, decimation: int, nthread: int = 2
+    ) -> None:
+        if not models:
+            raise ValueError("need at least one MjModel")
+        sizes = {(m.nq, m.nv, m.nu, m.nsensordata) for m in models}
+        if len(sizes) != 1:
+            raise ValueError(f"model variants differ in size signature: {sizes}")
+        self.models = models
+        self.num_envs = num_envs
+        self.decimation = decimation
+        self.physics_dt_s = float(models[0].opt.timestep)
+        self.nthread = nthread
+        m = models[0]
+        self._datas = [mujoco.MjData(m) for _ in range(max(1, nthread))]
+        self._rollout = rollout.Rollout(nthread=nthread)
+        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
+        data = mujoco.MjData(m)
+        mujoco_model.reset_to_home(m, data)
+        home = np.zeros(self.nstate)
+        mujoco.mj_getState(m, data, home, STATE_SPEC)
+        self.state = np.tile(home, (num_envs, 1))
+        self._out_state = np.zeros((num_envs, decimation, self.nstate))
+        self._out_sensor = np.zeros((num_envs, decimation, m.nsensordata))
+        self._ctrl = np.zeros((num_envs, decimation, m.nu))
+        self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
+        self._env_models = [models[0]] * num_envs
+        s = mujoco_model.sensor_slices(m)
+        self._sl = s
+        self._foot_pos = [s[f + "_pos"] for f in C.FOOT_NAMES]
+        self._foot_vel = [s[f + "_vel"] for f in C.FOOT_NAMES]
+        self._foot_touch = np.array([s[f + "_touch"].start for f in C.FOOT_NAMES])
+        self._torque = np.array([s[j + "_torque"].start for j in C.JOINT_NAMES])
+        self._contact = np.array([s[b + "_contact"].start for b in CONTACT_BODIES])
+        self._qpos = slice(1, 1 + m.nq)
+        self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
+
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        self.state[env_ids, self._qpos] = qpos
+        self.state[env_ids, self._qvel] = qvel
+
+    def add_base_velocity(self, env_ids: np.ndarray, delta_lin_vel_world_mps: np.ndarray) -> None:
+        start = self._qvel.start
+        self.state[env_ids, start : start + 3] += delta_lin_vel_world_mps
+
+    def set_model_variant(self, env_ids: np.ndarray, variant_ids: np.ndarray) -> None:
+        self.variant_of_env[env_ids] = variant_ids
+        self._env_models = [self.models[v] for v in self.variant_of_env]
+
+    def step(self, joint_targets_rad: np.ndarray) -> StepResult:
+        self._ctrl[:] = joint_targets_rad[:, None, :]
+        # skip_checks: the Python-side checks over a 1000-model list cost ~40 % of the step.
+        self._rollout.rollout(
+            self._env_models,
+            self._datas,
+            self.state,
+            self._ctrl,
+            nstep=self.decimation,
+            skip_checks=True,
+            state=self._out_state,
+            sensordata=self._out_sensor,
+        )
+        self.state[:] = self._out_state[:, -1]
+        last = self._out_sensor[:, -1]
+        sl = self._sl
+        contacts = self._out_sensor[:, :, self._contact].max(axis=1) > 0.5
+        return StepResult(
+            qpos=self.state[:, self._qpos].copy(),
+            qvel=self.state[:, self._qvel].copy(),
+            base_lin_vel_local_mps=last[:, sl["base_linvel_local"]].copy(),
+            base_gyro_radps=last[:, sl["base_gyro"]].copy(),
+            joint_torque_nm=last[:, self._torque],
+            foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
+            foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),
+            foot_force_n=self._out_sensor[:, :, self._foot_touch].max(axis=1),
+            base_contact=contacts[:, 0],
+            thigh_contact=contacts[:, 1:],
+        )
+
+    def close(self) -> None:
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None

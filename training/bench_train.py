@@ -1,0 +1,89 @@
+"""`make bench-train`: env collection and end-to-end PPO throughput of the flat task, 1024 envs.
+
+Collection = env.step with the policy's actions (inference included), as in the runner's rollout.
+End-to-end = OnPolicyRunner.learn iterations (collection + GAE + PPO update), after one warm-up
+iteration. Prints where the time goes (physics, env bookkeeping, policy, update), then
+`envs=... collect_steps_per_s=... train_steps_per_s=...`.
+"""
+
+import argparse
+import contextlib
+import io
+import time
+
+import numpy as np
+import torch
+
+from training.env import Solo12Env
+from training.tasks import PPO_PAPER, get_task
+from training.train import make_runner
+
+
+def _time_backend(env: Solo12Env, steps: int) -> float:
+    targets = np.tile(env.q_target[:1], (env.num_envs, 1))
+    t = time.perf_counter()
+    for _ in range(steps):
+        env.backend.step(targets)
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--envs", type=int, default=1024)
+    p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
+    p.add_argument("--torch-threads", type=int, default=1)
+    p.add_argument("--steps", type=int, default=200, help="env steps for the collection figure")
+    p.add_argument("--iterations", type=int, default=3, help="PPO iterations for the end-to-end figure")
+    p.add_argument("--paper-nets", action="store_true", help="use the paper's [512, 256, 128] PPO settings")
+    p.add_argument("--task", default="flat")
+    args = p.parse_args()
+    torch.set_num_threads(args.torch_threads)
+    task = get_task(args.task, num_envs=args.envs, nthread=args.threads)
+    if args.paper_nets:
+        task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
+    env = Solo12Env(task.env)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = make_runner(task, env, None, None)
+    policy = runner.alg
+
+    physics_s = _time_backend(env, args.steps // 2) * 2.0
+    obs = env.get_observations()
+    act_s = 0.0
+    t0 = time.perf_counter()
+    with torch.inference_mode():
+        for _ in range(args.steps):
+            ta = time.perf_counter()
+            actions = policy.actor(obs, stochastic_output=True)
+            act_s += time.perf_counter() - ta
+            obs, _, _, _ = env.step(actions)
+    collect_s = time.perf_counter() - t0
+    collect_rate = args.steps * args.envs / collect_s
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner.learn(1)  # warm-up
+        t0 = time.perf_counter()
+        runner.learn(args.iterations)
+    train_s = time.perf_counter() - t0
+    steps_per_it = task.ppo["num_steps_per_env"] * args.envs
+    train_rate = args.iterations * steps_per_it / train_s
+    # Update time: learn() minus a collection of the same length at the measured collection rate.
+    update_s = max(0.0, train_s / args.iterations - steps_per_it / collect_rate)
+
+    per_step_ms = 1e3 * collect_s / args.steps
+    print(
+        f"task={args.task} envs={args.envs} rollout_threads={args.threads} torch_threads={args.torch_threads}"
+    )
+    print(f"actor={task.ppo['actor']['hidden_dims']} critic={task.ppo['critic']['hidden_dims']}")
+    print(f"env step (batch of {args.envs}): {per_step_ms:.2f} ms")
+    print(f"  physics (rollout, {task.env.decimation} substeps): {1e3 * physics_s / args.steps:.2f} ms")
+    print(f"  policy inference:                {1e3 * act_s / args.steps:.2f} ms")
+    bookkeeping_ms = per_step_ms - 1e3 * (physics_s + act_s) / args.steps
+    print(f"  env bookkeeping (obs, rewards, resets): {bookkeeping_ms:.2f} ms")
+    it_s = train_s / args.iterations
+    print(f"PPO iteration ({steps_per_it} steps): {it_s:.2f} s, of which update ~{update_s:.2f} s")
+    env.close()
+    print(f"envs={args.envs} collect_steps_per_s={collect_rate:.0f} train_steps_per_s={train_rate:.0f}")
+
+
+if __name__ == "__main__":
+    main()

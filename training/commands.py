@@ -1,0 +1,68 @@
+"""Velocity commands per paper Table V, with heading mode and 45-degree headings on narrow terrain.
+
+In heading mode the yaw-rate command is a P law on the heading error (legged_gym), so the policy
+learns both to turn on command and to hold a heading; a share of envs gets a direct yaw-rate
+command instead. Small planar commands are zeroed so standing still is practised too.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CommandRanges:
+    """Paper Table V."""
+
+    lin_vel_x_mps: tuple[float, float] = (-1.0, 1.0)
+    lin_vel_y_mps: tuple[float, float] = (-0.8, 0.8)
+    yaw_rate_radps: tuple[float, float] = (-0.65, 0.65)
+    heading_rad: tuple[float, float] = (-np.pi, np.pi)
+    resample_period_s: float = 10.0
+    heading_mode_probability: float = 0.5
+    heading_gain: float = 0.5  # yaw rate (rad/s) per rad of heading error
+    zero_below_mps: float = 0.2  # planar commands with a smaller norm become 0
+    heading_quantum_rad: float = np.pi / 4  # trench/bridge headings snap to the corridors
+
+
+def wrap_to_pi(angle_rad: np.ndarray) -> np.ndarray:
+    return (angle_rad + np.pi) % (2.0 * np.pi) - np.pi
+
+
+class CommandSampler:
+    """Holds (N, 3) commands [vx, vy, yaw rate] and the heading targets of heading-mode envs."""
+
+    def __init__(self, num_envs: int, ranges: CommandRanges, rng: np.random.Generator) -> None:
+        self.ranges = ranges
+        self.rng = rng
+        self.commands = np.zeros((num_envs, 3))
+        self.heading_target_rad = np.zeros(num_envs)
+        self.heading_mode = np.zeros(num_envs, dtype=bool)
+
+    def resample(self, env_ids: np.ndarray, quantise_heading: np.ndarray | None = None) -> None:
+        """New commands for env_ids; quantise_heading (bool per env_id) snaps headings to 45 deg."""
+        n = len(env_ids)
+        if n == 0:
+            return
+        r = self.ranges
+        vx = self.rng.uniform(*r.lin_vel_x_mps, n)
+        vy = self.rng.uniform(*r.lin_vel_y_mps, n)
+        small = np.hypot(vx, vy) < r.zero_below_mps
+        vx[small] = 0.0
+        vy[small] = 0.0
+        self.commands[env_ids, 0] = vx
+        self.commands[env_ids, 1] = vy
+        self.commands[env_ids, 2] = self.rng.uniform(*r.yaw_rate_radps, n)
+        heading = self.rng.uniform(*r.heading_rad, n)
+        if quantise_heading is not None:
+            snapped = np.round(heading / r.heading_quantum_rad) * r.heading_quantum_rad
+            heading = np.where(quantise_heading, wrap_to_pi(snapped), heading)
+        self.heading_target_rad[env_ids] = heading
+        self.heading_mode[env_ids] = self.rng.random(n) < r.heading_mode_probability
+
+    def update_heading_yaw_rate(self, base_yaw_rad: np.ndarray) -> None:
+        """Yaw-rate command of heading-mode envs from their heading error (every step)."""
+        r = self.ranges
+        err = wrap_to_pi(self.heading_target_rad - base_yaw_rad)
+        yaw_rate = np.clip(r.heading_gain * err, *r.yaw_rate_radps)
+        self.commands[:, 2] = np.where(self.heading_mode, yaw_rate, self.commands[:, 2])

@@ -1,0 +1,248 @@
+"""SOLO12 vectorised env (rsl_rl VecEnv): commands, pushes, rewards, terminations, observations.
+
+One policy step = `decimation` physics steps of the backend with the joint targets
+q* = q_init + ACTION_SCALE_RAD * a held; the position actuators run the PD law every physics step.
+Observations come from the shared solo12_policy.obs_spec builder (the policy node uses the same),
+heights from the shared sampler, terrain classes from the shared classifier. Terminations (base
+contact, |roll| > 2 rad) are kept apart from time-outs (extras["time_outs"]) so PPO bootstraps.
+"""
+
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from solo12_description import constants as C
+from solo12_description import mujoco_model
+from solo12_policy import obs_spec
+from solo12_terrain_classifier.classes import CLASS_ID, TERRAIN_CLASSES
+from tensordict import TensorDict
+
+from training.backend import (
+    MujocoRolloutBackend,
+    PhysicsBackend,
+    StepResult,
+    add_contact_sensors,
+    disable_self_collisions,
+)
+from training.commands import CommandSampler
+from training.kinematics import quat_wxyz_to_rpy, rotate_world_to_base
+from training.randomisation import PushSchedule, make_model_variants
+from training.reward_terms import RewardState
+from training.rewards import RewardManager, load_scale_tables
+from training.tasks import EnvConfig
+from training.terrain_curriculum import TerrainCurriculum, make_terrain
+
+FOOT_CONTACT_FORCE_N = 1.0
+
+
+class Solo12Env(VecEnv):
+    def __init__(self, cfg: EnvConfig, backend: PhysicsBackend | None = None, device: str = "cpu") -> None:
+        self.cfg = cfg
+        self.device = device
+        self.num_envs = cfg.num_envs
+        self.num_actions = C.NUM_JOINTS
+        self.dt_s = cfg.physics_dt_s * cfg.decimation
+        self.max_episode_length = int(round(cfg.episode_length_s / self.dt_s))
+        self.rng = np.random.default_rng(cfg.seed)
+        self.terrain = make_terrain(cfg.terrain, self.rng)
+        self.curriculum = TerrainCurriculum(self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s)
+        if backend is None:
+            spec = mujoco_model.build_spec(floor=self.terrain.is_flat, timestep_s=cfg.physics_dt_s)
+            self.terrain.attach_to_spec(spec)
+            add_contact_sensors(spec)
+            model = spec.compile()
+            disable_self_collisions(model)
+            variants = make_model_variants(model, cfg.randomisation, self.rng)
+            backend = MujocoRolloutBackend(variants, cfg.num_envs, cfg.decimation, cfg.nthread)
+        self.backend = backend
+        self.num_variants = len(getattr(backend, "models", [None]))
+        self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng)
+        self.resample_steps = max(1, int(round(cfg.commands.resample_period_s / self.dt_s)))
+        self.pushes = PushSchedule(cfg.randomisation, self.dt_s, self.rng)
+        tables = load_scale_tables(overrides=dict(cfg.reward_overrides))
+        self.rewards = RewardManager(tables, self.dt_s, cfg.penalty_curriculum, adaptive=cfg.adaptive_rewards)
+        self.obs_terms = tuple(cfg.obs_terms)
+        self.uses_heights = "heights" in self.obs_terms
+        self.num_obs = obs_spec.obs_size(self.obs_terms)
+        n = cfg.num_envs
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self._episode_step = np.zeros(n, dtype=np.int64)
+        self.actions = np.zeros((n, C.NUM_JOINTS))
+        self.q_target = np.tile(C.NOMINAL_JOINT_POS, (n, 1))
+        self.last_q_target = self.q_target.copy()
+        self.last_last_q_target = self.q_target.copy()
+        self.last_foot_contact = np.zeros((n, 4), dtype=bool)
+        self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
+        self.last_step: StepResult | None = None
+        self.extras: dict = {}
+        self._reset_envs(np.arange(n))
+        self.last_step = self.backend.step(self.q_target)
+        self._obs = self._observe()
+
+    # --- VecEnv -----------------------------------------------------------------------------------
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def set_iteration(self, iteration: int) -> None:
+        """Learning iteration, for the penalty curriculum (the runner hook calls this)."""
+        self.rewards.iteration = iteration
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a = actions.detach().cpu().numpy().astype(np.float64)
+        # A NaN action (never expected) must not reach the physics: hold the nominal pose instead.
+        a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
+        self.actions = np.clip(a, -self.cfg.clip_actions, self.cfg.clip_actions)
+        self.last_last_q_target[:] = self.last_q_target
+        self.last_q_target[:] = self.q_target
+        self.q_target = C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * self.actions
+        res = self.backend.step(self.q_target)
+        self.last_step = res
+        self._episode_step += 1
+
+        rpy = quat_wxyz_to_rpy(res.qpos[:, 3:7])
+        self.commands.update_heading_yaw_rate(rpy[:, 2])
+        non_finite = ~(np.all(np.isfinite(res.qpos), axis=1) & np.all(np.isfinite(res.qvel), axis=1))
+        terminated = res.base_contact | (np.abs(rpy[:, 0]) > self.cfg.terminate_roll_rad) | non_finite
+        time_out = self._episode_step >= self.max_episode_length
+        done = terminated | time_out
+
+        foot_contact = res.foot_force_n > FOOT_CONTACT_FORCE_N
+        terrain_z = self.terrain.height_at(res.qpos[:, :2])
+        foot_ground = self.terrain.height_at(res.foot_pos_world_m[:, :, :2].reshape(-1, 2)).reshape(-1, 4)
+        state = RewardState(
+            base_lin_vel_mps=res.base_lin_vel_local_mps,
+            base_ang_vel_radps=res.base_gyro_radps,
+            roll_rad=rpy[:, 0],
+            pitch_rad=rpy[:, 1],
+            base_height_m=res.qpos[:, 2] - terrain_z,
+            commands=self.commands.commands,
+            joint_pos_rad=res.qpos[:, 7:],
+            joint_vel_radps=res.qvel[:, 6:],
+            torques_nm=res.joint_torque_nm,
+            q_target_rad=self.q_target,
+            last_q_target_rad=self.last_q_target,
+            last_last_q_target_rad=self.last_last_q_target,
+            foot_height_m=res.foot_pos_world_m[:, :, 2] - C.FOOT_RADIUS_M - foot_ground,
+            foot_vel_xy_world_mps=res.foot_vel_world_mps[:, :, :2],
+            foot_contact=foot_contact | self.last_foot_contact,
+            thigh_contact=res.thigh_contact,
+            terminated=terminated,
+        )
+        self.last_foot_contact = foot_contact
+        heights = self._heights(res) if (self.uses_heights or self.cfg.adaptive_rewards) else None
+        if self.cfg.adaptive_rewards and heights is not None:
+            self.class_ids = self._classify(heights)
+        reward, per_term = self.rewards.compute(state, self.class_ids)
+
+        log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
+        log["Metrics/terminated_frac"] = float(terminated.mean())
+        log["Metrics/lin_vel_err_mps"] = float(
+            np.mean(np.abs(self.commands.commands[:, :2] - res.base_lin_vel_local_mps[:, :2]))
+        )
+        log["Metrics/yaw_err_radps"] = float(
+            np.mean(np.abs(self.commands.commands[:, 2] - res.base_gyro_radps[:, 2]))
+        )
+        log["Curriculum/penalty_factor"] = self.rewards.curriculum.factor(self.rewards.iteration)
+        done_ids = np.nonzero(done)[0]
+        if len(done_ids):
+            levels = self.curriculum.update(
+                done_ids, res.qpos[done_ids, :2], self.commands.commands[done_ids]
+            )
+            if levels is not None:
+                log["Curriculum/terrain_level"] = levels
+            self._reset_envs(done_ids)
+
+        # Command resampling and pushes for envs still running.
+        resample = np.nonzero((self._episode_step > 0) & (self._episode_step % self.resample_steps == 0))[0]
+        self._resample_commands(resample)
+        push_ids = self.pushes.due(self._episode_step)
+        if len(push_ids):
+            self.backend.add_base_velocity(push_ids, self.pushes.sample(len(push_ids)))
+
+        self.episode_length_buf = torch.from_numpy(self._episode_step.copy())
+        self._obs = self._observe(heights if not len(done_ids) else None)
+        self.extras = {"time_outs": torch.from_numpy(time_out & ~terminated), "log": log}
+        rew = torch.from_numpy(reward.astype(np.float32))
+        return self._obs, rew, torch.from_numpy(done.astype(np.int64)), self.extras
+
+    def close(self) -> None:
+        self.backend.close()
+
+    # --- internals --------------------------------------------------------------------------------
+
+    def _reset_envs(self, env_ids: np.ndarray) -> None:
+        n = len(env_ids)
+        xy, yaw = self.curriculum.spawn(env_ids)
+        qpos = np.zeros((n, 19))
+        qpos[:, :2] = xy
+        qpos[:, 2] = self.terrain.height_at(xy) + C.SPAWN_HEIGHT_M
+        qpos[:, 3] = np.cos(yaw / 2)
+        qpos[:, 6] = np.sin(yaw / 2)
+        qpos[:, 7:] = C.NOMINAL_JOINT_POS + self.rng.uniform(-0.1, 0.1, (n, C.NUM_JOINTS))
+        qvel = np.zeros((n, 18))
+        qvel[:, :3] = self.rng.uniform(-0.3, 0.3, (n, 3))
+        self.backend.set_state(env_ids, qpos, qvel)
+        if self.num_variants > 1:
+            self.backend.set_model_variant(env_ids, self.rng.integers(0, self.num_variants, n))
+        self._episode_step[env_ids] = 0
+        self.actions[env_ids] = 0.0
+        self.q_target[env_ids] = C.NOMINAL_JOINT_POS
+        self.last_q_target[env_ids] = C.NOMINAL_JOINT_POS
+        self.last_last_q_target[env_ids] = C.NOMINAL_JOINT_POS
+        self.last_foot_contact[env_ids] = False
+        self._resample_commands(env_ids)
+        if self.last_step is not None:
+            # Observations after a reset show the spawn state, not the fall that ended the episode.
+            self.last_step.qpos[env_ids] = qpos
+            self.last_step.qvel[env_ids] = qvel
+            self.last_step.base_lin_vel_local_mps[env_ids] = rotate_world_to_base(qpos[:, 3:7], qvel[:, :3])
+            self.last_step.base_gyro_radps[env_ids] = 0.0
+
+    def _resample_commands(self, env_ids: np.ndarray) -> None:
+        self.commands.resample(env_ids, self.curriculum.quantise_heading(env_ids))
+
+    def _heights(self, res: StepResult) -> np.ndarray:
+        yaw = quat_wxyz_to_rpy(res.qpos[:, 3:7])[:, 2]
+        return self.terrain.sample_height_map(res.qpos[:, :2], yaw)
+
+    def _classify(self, heights: np.ndarray) -> np.ndarray:
+        ids = self.terrain.classify(heights)
+        noisy = self.rng.random(len(ids)) < self.cfg.class_noise_probability
+        ids[noisy] = self.rng.integers(0, len(TERRAIN_CLASSES), int(noisy.sum()))
+        return ids
+
+    def _observe(self, heights: np.ndarray | None = None) -> TensorDict:
+        res = self.last_step
+        if heights is None and self.uses_heights:
+            heights = self._heights(res)
+        obs = build_batch_observation(
+            res, self.commands.commands, self.actions, heights if self.uses_heights else None, self.obs_terms
+        )
+        if self.cfg.obs_noise:
+            obs = obs_spec.add_noise(obs, self.rng, self.obs_terms)
+        obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+        return TensorDict({"policy": obs_t}, batch_size=[self.num_envs])
+
+
+def robot_state_from_step(res: StepResult) -> "obs_spec.RobotState":
+    """The shared obs builder's state struct from a backend step (quaternion reordered to x y z w)."""
+    quat_wxyz = res.qpos[:, 3:7]
+    return obs_spec.RobotState(
+        base_pos_m=res.qpos[:, :3],
+        base_quat_xyzw=np.concatenate([quat_wxyz[:, 1:], quat_wxyz[:, :1]], axis=1),
+        base_lin_vel_body_mps=res.base_lin_vel_local_mps,
+        base_ang_vel_body_radps=res.base_gyro_radps,
+        joint_pos_rad=res.qpos[:, 7:],
+        joint_vel_radps=res.qvel[:, 6:],
+    )
+
+
+def build_batch_observation(
+    res: StepResult,
+    commands: np.ndarray,
+    last_actions: np.ndarray,
+    heights: np.ndarray | None,
+    obs_terms: tuple[str, ...],
+) -> np.ndarray:
+    """(N, num_obs) float32 observations through obs_spec.build_observation."""
+    return obs_spec.build_observation(robot_state_from_step(res), commands, last_actions, heights, obs_terms)

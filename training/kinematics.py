@@ -1,0 +1,22 @@
+"""Batched rotation helpers for MuJoCo's w x y z quaternions (world <- base)."""
+
+import numpy as np
+
+
+def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw (rad, ZYX Euler) of (N, 4) world <- base quaternions."""
+    w, x, y, z = np.moveaxis(np.asarray(quat_wxyz, dtype=np.float64), -1, 0)
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def rotate_world_to_base(quat_wxyz: np.ndarray, vec_world: np.ndarray) -> np.ndarray:
+    """R^T v for (N, 4) world <- base quaternions and (N, 3) world vectors."""
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    w = q[:, :1]
+    u = -q[:, 1:]  # conjugate: base <- world
+    v = np.asarray(vec_world, dtype=np.float64)
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)

@@ -1,0 +1,154 @@
+"""Typed, frozen task configs: env settings apart from PPO settings; unknown overrides fail.
+
+Tasks: flat, rough, adaptive, and the ablations baseline (no height map, no adaptive rewards) and
+heightmap (height map, no adaptive rewards). The PPO settings are cheaper than the paper's on the
+CPU tasks (measured with `make bench-train`, see `PPO_CPU` below); `PPO_PAPER` keeps the paper's.
+"""
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from solo12_policy import obs_spec
+
+from training.commands import CommandRanges
+from training.randomisation import RandomisationConfig
+from training.rewards import PenaltyCurriculum
+
+BASELINE_TERMS = obs_spec.BASELINE_OBS_TERMS  # 48 values
+FULL_TERMS = obs_spec.FULL_OBS_TERMS  # 741 values
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    num_envs: int = 1024
+    physics_dt_s: float = 0.005
+    decimation: int = 2  # 100 Hz policy
+    episode_length_s: float = 20.0
+    nthread: int = 2
+    obs_terms: tuple[str, ...] = BASELINE_TERMS
+    terrain: str = "flat"  # "flat" or "matrix" (the 10 x 20 curriculum matrix)
+    adaptive_rewards: bool = False
+    reward_overrides: tuple[tuple[str, float], ...] = ()
+    penalty_curriculum: PenaltyCurriculum = PenaltyCurriculum()
+    commands: CommandRanges = CommandRanges()
+    randomisation: RandomisationConfig = RandomisationConfig()
+    obs_noise: bool = True
+    class_noise_probability: float = 0.05  # paper Table III classification noise
+    clip_actions: float = 10.0
+    terminate_roll_rad: float = 2.0
+    seed: int = 1
+
+
+# Paper PPO (FACTS.md): actor and critic [512, 256, 128], 5 epochs x 4 minibatches.
+PPO_PAPER = {
+    "num_steps_per_env": 24,
+    "save_interval": 50,
+    "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+    "algorithm": {
+        "class_name": "PPO",
+        "num_learning_epochs": 5,
+        "num_mini_batches": 4,
+        "clip_param": 0.2,
+        "gamma": 0.99,
+        "lam": 0.95,
+        "value_loss_coef": 1.0,
+        "entropy_coef": 0.01,
+        "learning_rate": 5e-4,
+        "max_grad_norm": 1.0,
+        "schedule": "adaptive",
+        "desired_kl": 0.01,
+        "use_clipped_value_loss": True,
+    },
+    "actor": {
+        "class_name": "MLPModel",
+        "hidden_dims": [512, 256, 128],
+        "activation": "elu",
+        "obs_normalization": True,
+        "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar"},
+    },
+    "critic": {
+        "class_name": "MLPModel",
+        "hidden_dims": [512, 256, 128],
+        "activation": "elu",
+        "obs_normalization": True,
+    },
+}
+
+
+def _ppo_cpu(actor_dims: list[int], critic_dims: list[int], epochs: int, minibatches: int) -> dict:
+    cfg = {k: (dict(v) if isinstance(v, dict) else v) for k, v in PPO_PAPER.items()}
+    cfg["algorithm"] = dict(PPO_PAPER["algorithm"], num_learning_epochs=epochs, num_mini_batches=minibatches)
+    cfg["actor"] = dict(PPO_PAPER["actor"], hidden_dims=actor_dims)
+    cfg["critic"] = dict(PPO_PAPER["critic"], hidden_dims=critic_dims)
+    return cfg
+
+
+# CPU choice: the update of the paper's nets over a 24,576-sample batch takes several seconds on
+# 2 cores, more than the collection. Smaller nets and fewer passes keep learning time below the
+# collection time (figures in the report of `make bench-train`).
+PPO_CPU = _ppo_cpu([128, 128, 64], [128, 128, 64], epochs=4, minibatches=4)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    name: str
+    env: EnvConfig
+    ppo: dict = field(default_factory=lambda: PPO_CPU)
+    iterations: int = 1500
+    description: str = ""
+
+
+def _task(name: str, iterations: int, description: str, ppo: dict = PPO_CPU, **env_kw) -> TaskConfig:
+    return TaskConfig(
+        name=name, env=EnvConfig(**env_kw), ppo=ppo, iterations=iterations, description=description
+    )
+
+
+TASKS: dict[str, TaskConfig] = {
+    "flat": _task(
+        "flat",
+        300,
+        "Flat ground, no height map (48 obs). Penalty curriculum shortened for the CPU budget: "
+        "penalties x 0 before iteration 30, full by 230.",
+        penalty_curriculum=PenaltyCurriculum(start_iteration=30, ramp_iterations=200),
+    ),
+    "rough": _task(
+        "rough",
+        3000,
+        "Terrain matrix with curriculum, height map, default reward table everywhere.",
+        obs_terms=FULL_TERMS,
+        terrain="matrix",
+        penalty_curriculum=PenaltyCurriculum(start_iteration=100, ramp_iterations=1500),
+    ),
+    "adaptive": _task(
+        "adaptive",
+        5000,
+        "Paper setting: terrain matrix, height map, per-class reward tables from the classifier.",
+        obs_terms=FULL_TERMS,
+        terrain="matrix",
+        adaptive_rewards=True,
+    ),
+    "baseline": _task(
+        "baseline",
+        5000,
+        "Ablation: terrain matrix, no height map, no adaptive rewards.",
+        terrain="matrix",
+    ),
+    "heightmap": _task(
+        "heightmap",
+        5000,
+        "Ablation: terrain matrix, height map, no adaptive rewards.",
+        obs_terms=FULL_TERMS,
+        terrain="matrix",
+    ),
+}
+
+
+def get_task(name: str, **env_overrides) -> TaskConfig:
+    """Task by name; env_overrides replace EnvConfig fields (unknown names raise TypeError)."""
+    if name not in TASKS:
+        raise KeyError(f"unknown task {name!r}; tasks are {sorted(TASKS)}")
+    task = TASKS[name]
+    if env_overrides:
+        task = dataclasses.replace(task, env=dataclasses.replace(task.env, **env_overrides))
+    return task

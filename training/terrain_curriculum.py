@@ -1,0 +1,125 @@
+"""Terrain of the env (flat plane or the shared 10 x 20 matrix) and the move-up/move-down curriculum.
+
+Curriculum (legged_gym, paper): at each episode end an env moves up a row when it walked more than
+half a tile, down when it walked less than half its commanded distance; past the top row it gets
+a random row. Envs spawn in the 1 x 1 m area at their tile's centre; on trench and bridge tiles the
+heading is quantised to 45 degrees so it points along one of the eight radial corridors.
+"""
+
+import numpy as np
+from solo12_description.constants import HEIGHT_MAP_SIZE
+from solo12_terrain_classifier import terrain as terrain_gen
+from solo12_terrain_classifier.classes import CLASS_ID
+from solo12_terrain_classifier.classifier import make_classifier
+from solo12_terrain_classifier.heightmap import HeightMapSampler
+
+NARROW_TYPES = ("trench", "bridge")
+MAX_INIT_LEVEL = 2
+
+
+class FlatTerrain:
+    """Infinite plane at z = 0 (the model's floor geom): every env spawns at the origin of its own world."""
+
+    is_flat = True
+    rows = 1
+
+    def attach_to_spec(self, spec) -> None:
+        pass  # build_spec(floor=True) already has the plane
+
+    def height_at(self, xy_m: np.ndarray) -> np.ndarray:
+        return np.zeros(len(xy_m))
+
+    def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+        return np.zeros((len(base_xy_m), HEIGHT_MAP_SIZE), dtype=np.float32)
+
+    def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
+        return np.full(len(height_maps_m), CLASS_ID["flat"], dtype=np.int64)
+
+
+class MatrixTerrain:
+    """The shared generator's terrain matrix as a MuJoCo heightfield, sampler and classifier."""
+
+    is_flat = False
+
+    def __init__(self, seed: int) -> None:
+        self.matrix = terrain_gen.generate_terrain_matrix(rows=10, cols=20, seed=seed)
+        self.rows, self.cols = self.matrix.rows, self.matrix.cols
+        self.field = self.matrix.field
+        self.sampler = HeightMapSampler(self.field)
+        self.classifier = make_classifier("rule")
+
+    def attach_to_spec(self, spec) -> None:
+        from solo12_terrain_classifier import engines  # imported late: only the rough tasks need it
+
+        engines.add_heightfield_to_mjspec(spec, self.field)
+
+    def height_at(self, xy_m: np.ndarray) -> np.ndarray:
+        return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
+
+    def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+        return self.sampler.sample(base_xy_m, yaw_rad)
+
+    def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
+        return np.asarray(self.classifier.classify(height_maps_m), dtype=np.int64)
+
+
+def make_terrain(kind: str, rng: np.random.Generator) -> FlatTerrain | MatrixTerrain:
+    if kind == "flat":
+        return FlatTerrain()
+    if kind == "matrix":
+        return MatrixTerrain(seed=int(rng.integers(0, 2**31 - 1)))
+    raise ValueError(f"unknown terrain {kind!r}; expected 'flat' or 'matrix'")
+
+
+class TerrainCurriculum:
+    """Row (difficulty level) and column (terrain type) of every env, spawn points and updates."""
+
+    def __init__(self, terrain, num_envs: int, rng: np.random.Generator, episode_length_s: float) -> None:
+        self.terrain = terrain
+        self.rng = rng
+        self.episode_length_s = episode_length_s
+        self.enabled = not terrain.is_flat
+        self.spawn_xy_m = np.zeros((num_envs, 2))
+        if self.enabled:
+            self.levels = rng.integers(0, min(MAX_INIT_LEVEL, terrain.rows - 1) + 1, num_envs)
+            self.cols = np.arange(num_envs) % terrain.cols
+            self.tile_size_m = terrain.matrix.tile_size_m
+            self.narrow = np.isin(terrain.matrix.tile_types[0], NARROW_TYPES)  # per column
+        else:
+            self.levels = np.zeros(num_envs, dtype=np.int64)
+            self.cols = np.zeros(num_envs, dtype=np.int64)
+
+    def quantise_heading(self, env_ids: np.ndarray) -> np.ndarray:
+        if not self.enabled:
+            return np.zeros(len(env_ids), dtype=bool)
+        return self.narrow[self.cols[env_ids]]
+
+    def spawn(self, env_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 2) spawn points and (n,) yaws for env_ids."""
+        n = len(env_ids)
+        yaw = self.rng.uniform(-np.pi, np.pi, n)
+        if not self.enabled:
+            self.spawn_xy_m[env_ids] = 0.0
+            return np.zeros((n, 2)), yaw
+        centres = self.terrain.matrix.tile_centers_xy[self.levels[env_ids], self.cols[env_ids]]
+        half = terrain_gen.SPAWN_SIZE_M / 2
+        xy = centres + self.rng.uniform(-half, half, (n, 2))
+        quantum = np.pi / 4
+        narrow = self.quantise_heading(env_ids)
+        yaw = np.where(narrow, np.round(yaw / quantum) * quantum, yaw)
+        self.spawn_xy_m[env_ids] = xy
+        return xy, yaw
+
+    def update(self, env_ids: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray) -> float | None:
+        """Move finished envs up/down; returns the mean level of all envs (None on flat ground)."""
+        if not self.enabled or len(env_ids) == 0:
+            return None
+        walked = np.linalg.norm(base_xy_m - self.spawn_xy_m[env_ids], axis=1)
+        move_up = walked > self.tile_size_m / 2
+        commanded = np.linalg.norm(commands[:, :2], axis=1) * self.episode_length_s
+        move_down = (walked < 0.5 * commanded) & ~move_up
+        levels = self.levels[env_ids] + move_up.astype(np.int64) - move_down.astype(np.int64)
+        past_top = levels >= self.terrain.rows
+        levels[past_top] = self.rng.integers(0, self.terrain.rows, int(past_top.sum()))
+        self.levels[env_ids] = np.clip(levels, 0, self.terrain.rows - 1)
+        return float(self.levels.mean())
