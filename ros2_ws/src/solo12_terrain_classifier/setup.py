@@ -8,10 +8,14 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # Evaluation courses ship inside the module (courses.py reads them next to itself)
+    # and under share/ for tools that look there.
+    package_data={PACKAGE: ["courses/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/courses", glob(PACKAGE + "/courses/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

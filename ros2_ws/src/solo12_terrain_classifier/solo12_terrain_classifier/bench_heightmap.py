@@ -1,0 +1,66 @@
+"""`make bench-heightmap`: time the height-map sampler on the full training matrix.
+
+Prints the median time of sample() for N = 1, 1024 and 4096 bases at random
+poses, the time to generate the matrix and to build the sampler, and ends
+with `n=4096 sample_ms=... samples_per_s=...` (height maps per second).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from solo12_terrain_classifier.heightmap import HeightMapSampler
+from solo12_terrain_classifier.terrain import generate_terrain_matrix
+
+
+def time_sampler(sampler: HeightMapSampler, n: int, repeats: int, rng: np.random.Generator) -> float:
+    """Median seconds per sample() call for n bases at random poses inside the matrix."""
+    x_max, y_max = sampler.field.bounds_m[1], sampler.field.bounds_m[3]
+    times = []
+    for _ in range(repeats + 1):
+        base = rng.uniform([0.0, 0.0], [x_max - 4.0, y_max - 4.0], size=(n, 2))
+        yaw = rng.uniform(-np.pi, np.pi, size=n)
+        start = time.perf_counter()
+        sampler.sample(base, yaw)
+        times.append(time.perf_counter() - start)
+    return float(np.median(times[1:]))  # the first call pays page faults
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--repeats", type=int, default=20, help="timed calls per batch size")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+
+    start = time.perf_counter()
+    matrix = generate_terrain_matrix(seed=args.seed)
+    generate_s = time.perf_counter() - start
+    field = matrix.field
+    print(
+        f"terrain matrix {matrix.rows} x {matrix.cols} tiles, {field.shape[0]} x {field.shape[1]} vertices, "
+        f"generated in {generate_s:.2f} s"
+    )
+    start = time.perf_counter()
+    sampler = HeightMapSampler(field)
+    print(f"sampler precomputation {time.perf_counter() - start:.2f} s, {sampler.num_points} points per map")
+
+    rng = np.random.default_rng(args.seed)
+    results = {}
+    for n in (1, 1024, 4096):
+        seconds = time_sampler(sampler, n, args.repeats, rng)
+        results[n] = seconds
+        print(
+            f"N={n:5d}: {seconds * 1e3:8.3f} ms per call, {n / seconds:10.0f} height maps/s, "
+            f"{n * sampler.num_points / seconds / 1e6:6.1f} M points/s"
+        )
+    seconds = results[4096]
+    print(f"n=4096 sample_ms={seconds * 1e3:.2f} samples_per_s={4096 / seconds:.0f}")
+
+
+if __name__ == "__main__":
+    main()

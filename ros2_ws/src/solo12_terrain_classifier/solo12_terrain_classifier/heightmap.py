@@ -1,0 +1,134 @@
+"""Height-map sampler: the policy's yaw-aligned 33 x 21 grid of terrain heights around the base.
+
+Grid points are solo12_description.constants.HEIGHT_MAP_X_M (forward, 33) x
+HEIGHT_MAP_Y_M (left, 21), flattened with y fastest (index = ix * 21 + iy),
+rotated by the base yaw only (roll and pitch ignored, as in legged_gym) and
+shifted to the base position. Values are absolute terrain heights (m),
+bilinear on the heightfield, clamped to its edge outside it (HeightField's rule).
+
+The training env calls this for thousands of envs every step and the node for
+one robot at 50 Hz, so all that does not depend on the pose is computed once
+per field in HeightMapSampler: grid offsets in cells, and per cell the four
+bilinear coefficients packed into 16 bytes, so a point costs one gather.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from solo12_description.constants import HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
+
+from solo12_terrain_classifier.heightfield import HeightField
+
+
+def grid_offsets_m(x_m: np.ndarray = HEIGHT_MAP_X_M, y_m: np.ndarray = HEIGHT_MAP_Y_M) -> np.ndarray:
+    """(len(x) * len(y), 2) base-frame (x forward, y left) offsets of the grid points, y fastest."""
+    gx, gy = np.meshgrid(np.asarray(x_m, dtype=np.float64), np.asarray(y_m, dtype=np.float64), indexing="ij")
+    return np.stack([gx.ravel(), gy.ravel()], axis=-1)
+
+
+class HeightMapSampler:
+    """Samples one field at a base-frame grid around N bases; holds the per-field precomputation."""
+
+    def __init__(
+        self, field: HeightField, x_m: np.ndarray = HEIGHT_MAP_X_M, y_m: np.ndarray = HEIGHT_MAP_Y_M
+    ):
+        self.field = field
+        offsets_cells = grid_offsets_m(x_m, y_m) / field.cell_size_m
+        self.num_points = offsets_cells.shape[0]
+        self._offset_x = offsets_cells[:, 0].astype(np.float32)
+        self._offset_y = offsets_cells[:, 1].astype(np.float32)
+        # Farther than any rotated grid point (cells): added to base-relative indices it keeps
+        # them positive, so truncation is floor; bases closer than this to an edge get clamped.
+        self._reach_cells = float(np.ceil(np.linalg.norm(offsets_cells, axis=1).max())) + 2.0
+        self._nx, self._ny = field.shape
+        h = field.heights_m.astype(np.float32)
+        # Per cell [ix, iy]: h(tx, ty) = c0 + tx * c1 + ty * (c2 + tx * c3) for tx, ty in [0, 1].
+        coeffs = np.empty((self._nx - 1, self._ny - 1, 4), dtype=np.float32)
+        coeffs[..., 0] = h[:-1, :-1]
+        coeffs[..., 1] = h[1:, :-1] - h[:-1, :-1]
+        coeffs[..., 2] = h[:-1, 1:] - h[:-1, :-1]
+        coeffs[..., 3] = h[1:, 1:] - h[1:, :-1] - h[:-1, 1:] + h[:-1, :-1]
+        # Viewed as one 16-byte element per cell: one take() fetches all four.
+        self._coeffs = coeffs.reshape(-1, 4).view(np.complex128).ravel()
+
+    def sample(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+        """(N, num_points) float32 terrain heights (m) around bases (N, 2) with yaws (N,)."""
+        base = np.asarray(base_xy_m, dtype=np.float64)
+        yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)
+        if base.ndim != 2 or base.shape[1] != 2 or yaw.shape != (base.shape[0],):
+            raise ValueError(f"base_xy_m must be (N, 2) and yaw_rad (N,), got {base.shape} and {yaw.shape}")
+        if not (np.all(np.isfinite(base)) and np.all(np.isfinite(yaw))):
+            raise ValueError("base_xy_m or yaw_rad contains NaN or inf")
+        cell = self.field.cell_size_m
+        reach = self._reach_cells
+        # Base in fractional vertex indices, split into an integer part and a small positive
+        # remainder so that float32 keeps ~1e-6 cell precision on fields thousands of cells wide.
+        gx = (base[:, 0] - self.field.origin_xy_m[0]) / cell
+        gy = (base[:, 1] - self.field.origin_xy_m[1]) / cell
+        gx_int, gy_int = np.floor(gx), np.floor(gy)
+        rest_x = (gx - gx_int + reach).astype(np.float32)[:, None]
+        rest_y = (gy - gy_int + reach).astype(np.float32)[:, None]
+        cos = np.cos(yaw).astype(np.float32)[:, None]
+        sin = np.sin(yaw).astype(np.float32)[:, None]
+        # Point = base + R(yaw) @ offset.
+        fx = cos * self._offset_x
+        tmp = sin * self._offset_y
+        fx -= tmp
+        fx += rest_x
+        fy = np.multiply(sin, self._offset_x)
+        np.multiply(cos, self._offset_y, out=tmp)
+        fy += tmp
+        fy += rest_y
+        ix = fx.astype(np.intp)
+        iy = fy.astype(np.intp)
+        np.subtract(fx, ix, out=fx, casting="unsafe")  # now the in-cell fraction tx
+        np.subtract(fy, iy, out=fy, casting="unsafe")
+        ix += (gx_int - reach).astype(np.intp)[:, None]
+        iy += (gy_int - reach).astype(np.intp)[:, None]
+        near_edge = (
+            (gx - reach < 0.0)
+            | (gx + reach > self._nx - 2)
+            | (gy - reach < 0.0)
+            | (gy + reach > self._ny - 2)
+        )
+        if near_edge.any():
+            self._clamp_rows(near_edge, ix, fx, self._nx)
+            self._clamp_rows(near_edge, iy, fy, self._ny)
+        flat = ix
+        flat *= self._ny - 1
+        flat += iy
+        c = self._coeffs.take(flat).view(np.float32).reshape(flat.shape + (4,))
+        heights = c[..., 3] * fx
+        heights += c[..., 2]
+        heights *= fy
+        np.multiply(c[..., 1], fx, out=tmp)
+        heights += tmp
+        heights += c[..., 0]
+        return heights
+
+    @staticmethod
+    def _clamp_rows(rows: np.ndarray, index: np.ndarray, frac: np.ndarray, n: int) -> None:
+        """Clamp the points of the given robots to the grid, in place (edge rule of HeightField)."""
+        g = np.clip(index[rows] + frac[rows].astype(np.float64), 0.0, n - 1.0)
+        i = np.minimum(g.astype(np.intp), n - 2)
+        index[rows] = i
+        frac[rows] = g - i
+
+
+_SAMPLERS: dict[int, HeightMapSampler] = {}
+
+
+def sample_height_map(field: HeightField, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+    """(N, 693) absolute terrain heights (m) at the policy's grid around N bases.
+
+    base_xy_m (N, 2) world x, y (m); yaw_rad (N,) base yaws (rad). Samplers of
+    the last few fields are cached here; a caller that keeps one field for
+    long (the training env) can hold a HeightMapSampler itself.
+    """
+    sampler = _SAMPLERS.get(id(field))
+    if sampler is None or sampler.field is not field:
+        if len(_SAMPLERS) >= 4:
+            _SAMPLERS.pop(next(iter(_SAMPLERS)))
+        sampler = HeightMapSampler(field)
+        _SAMPLERS[id(field)] = sampler
+    return sampler.sample(base_xy_m, yaw_rad)

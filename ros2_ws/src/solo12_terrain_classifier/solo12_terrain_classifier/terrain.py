@@ -1,0 +1,326 @@
+"""The training terrain matrix: 10 rows of rising difficulty x 20 columns of terrain types.
+
+Layout and scaling follow the paper's code (sandorfelber/legged_gym, derived
+from legged_gym/isaacgym terrain_utils; shared/reference/FACTS.md): 8 m square
+tiles on a 0.05 m grid, row i has difficulty i / rows, column j gets the type
+whose cumulative proportion first exceeds j / cols + 0.001, and every tile
+keeps level ground at its centre where robots spawn.
+
+Heights are scaled down for SOLO12 (legs ~0.16 + 0.16 m, standing base height
+0.215 m) the way the paper's fork does it (steps_height_scale = 0.5):
+- stairs: step height 0.5 * (0.05 + 0.18 d): 0.025 m on row 0, 0.106 m on
+  row 9 (half the standing base height: near impossible for SOLO12);
+- discrete obstacles: 0.5 * (0.05 + 0.2 d): 0.025 m to 0.115 m, on
+  rectangles 0.4-1.0 m (upstream's 1-2 m are sized for ANYmal);
+- slopes: 0.4 d rise per run (an angle, so not scaled): 0 to 0.36;
+- rough slope noise: +-(0.01 + 0.04 d) m on a 0.2 m grid (upstream +-0.05 m
+  on every row would already be rough gravel for SOLO12 on row 0);
+- stepping stones: size 1.5 (1.05 - d) m, gaps 0.4 (0.05 + 0.35 d) m, 1 m pits;
+- radial trench: 0.8 m walls, 8 corridors from r 1.28 m to 3.68 m, width 0.36
+  m at d = 0 easing linearly to 0.32 m at d = 1; radial bridge: same layout,
+  off-path ground 2 m lower, width 0.48 m to 0.41 m.
+
+Each vertex is labelled with the class of the feature there (classes.py):
+level platforms, the trench/bridge hub and outer ring, and the spawn area are
+`flat`; the rest of a tile carries its type's class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from solo12_terrain_classifier.classes import CLASS_ID, CLASS_OF_TYPE, TERRAIN_TYPES, TYPE_PROPORTIONS
+from solo12_terrain_classifier.heightfield import HeightField, bilinear, flat_field
+
+__all__ = [
+    "TerrainMatrix",
+    "TileParameters",
+    "column_types",
+    "flat_field",
+    "generate_terrain_matrix",
+    "make_tile",
+    "tile_parameters",
+]
+
+STEPS_HEIGHT_SCALE = 0.5  # paper fork's scale of upstream step/obstacle heights for SOLO12
+STEP_WIDTH_M = 0.30
+PLATFORM_SIZE_M = 3.0  # level centre of slope, stair and obstacle tiles (upstream)
+STONES_PLATFORM_SIZE_M = 4.0
+SPAWN_SIZE_M = 1.0  # 1 x 1 m spawn area at each tile centre (paper)
+ROUGH_GRID_M = 0.2
+ROUGH_STEP_M = 0.005
+OBSTACLE_COUNT = 60
+OBSTACLE_SIZE_RANGE_M = (0.4, 1.0)
+STONE_PIT_DEPTH_M = 1.0
+RADIAL_INNER_M = 1.28  # 0.16 x 8 m tile
+RADIAL_OUTER_M = 3.68  # 0.46 x 8 m tile
+RADIAL_CORRIDORS = 8
+TRENCH_WALL_HEIGHT_M = 0.8
+TRENCH_WIDTH_M = (0.36, 0.32)  # at difficulty 0 and 1
+BRIDGE_DROP_M = 2.0
+BRIDGE_WIDTH_M = (0.48, 0.41)
+DEFAULT_BORDER_M = 4.0
+
+
+@dataclass(frozen=True)
+class TileParameters:
+    """How each terrain type scales with difficulty d in [0, 1]."""
+
+    difficulty: float
+    slope: float  # rise per run
+    rough_amplitude_m: float
+    step_height_m: float
+    obstacle_height_m: float
+    stone_size_m: float
+    stone_gap_m: float
+    trench_width_m: float
+    bridge_width_m: float
+
+
+def tile_parameters(difficulty: float) -> TileParameters:
+    d = float(difficulty)
+    if not 0.0 <= d <= 1.0:
+        raise ValueError(f"difficulty must lie in [0, 1], got {difficulty}")
+    return TileParameters(
+        difficulty=d,
+        slope=0.4 * d,
+        rough_amplitude_m=0.01 + 0.04 * d,
+        step_height_m=STEPS_HEIGHT_SCALE * (0.05 + 0.18 * d),
+        obstacle_height_m=STEPS_HEIGHT_SCALE * (0.05 + 0.2 * d),
+        stone_size_m=1.5 * (1.05 - d),
+        stone_gap_m=0.4 * (0.05 + 0.35 * d),
+        trench_width_m=TRENCH_WIDTH_M[0] + (TRENCH_WIDTH_M[1] - TRENCH_WIDTH_M[0]) * d,
+        bridge_width_m=BRIDGE_WIDTH_M[0] + (BRIDGE_WIDTH_M[1] - BRIDGE_WIDTH_M[0]) * d,
+    )
+
+
+# --- single tiles ------------------------------------------------------------------------------
+
+
+def _tile_grid(tile_size_m: float, cell_size_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Local vertex coordinates (m), centre vertex at (0, 0), shape (n, n)."""
+    n = int(round(tile_size_m / cell_size_m))
+    if n < 8 or abs(n * cell_size_m - tile_size_m) > 1e-6:
+        raise ValueError(f"tile_size_m {tile_size_m} must be a multiple (>= 8) of cell_size_m {cell_size_m}")
+    coords = (np.arange(n) - n // 2) * cell_size_m
+    return np.meshgrid(coords, coords, indexing="ij")
+
+
+def _square_radius(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.maximum(np.abs(x), np.abs(y))
+
+
+def _pyramid_slope(x: np.ndarray, y: np.ndarray, slope: float, half_m: float) -> np.ndarray:
+    """Square pyramid rising from 0 at the tile edge, level on the central platform."""
+    climb_m = np.minimum(half_m - _square_radius(x, y), half_m - PLATFORM_SIZE_M / 2)
+    return slope * np.maximum(climb_m, 0.0)
+
+
+def _pyramid_stairs(x: np.ndarray, y: np.ndarray, step_m: float, half_m: float) -> np.ndarray:
+    """Concentric square steps, STEP_WIDTH_M deep, from 0 at the edge to the platform."""
+    steps = np.floor((half_m - _square_radius(x, y) + 1e-9) / STEP_WIDTH_M)
+    top = np.floor((half_m - PLATFORM_SIZE_M / 2 + 1e-9) / STEP_WIDTH_M)
+    return step_m * np.clip(steps, 0.0, top)
+
+
+def _rough_noise(n: int, amplitude_m: float, cell_size_m: float, rng: np.random.Generator) -> np.ndarray:
+    """Uniform noise on a coarse ROUGH_GRID_M grid in ROUGH_STEP_M steps, bilinearly refined."""
+    per = max(1, int(round(ROUGH_GRID_M / cell_size_m)))
+    coarse_n = n // per + 2
+    levels = np.arange(-amplitude_m, amplitude_m + 1e-9, ROUGH_STEP_M)
+    coarse = rng.choice(levels, size=(coarse_n, coarse_n))
+    fine = np.arange(n) / per
+    fx, fy = np.meshgrid(fine, fine, indexing="ij")
+    return bilinear(coarse, fx, fy)
+
+
+def _discrete_obstacles(n: int, height_m: float, cell_size_m: float, rng: np.random.Generator) -> np.ndarray:
+    heights = np.zeros((n, n))
+    lo, hi = (max(1, int(round(s / cell_size_m))) for s in OBSTACLE_SIZE_RANGE_M)
+    sizes = rng.integers(lo, hi + 1, size=(OBSTACLE_COUNT, 2))
+    starts = rng.integers(0, n, size=(OBSTACLE_COUNT, 2))
+    levels = rng.choice(np.array([-1.0, -0.5, 0.5, 1.0]) * height_m, size=OBSTACLE_COUNT)
+    for (sx, sy), (wx, wy), level in zip(starts, sizes, levels, strict=True):
+        heights[sx : sx + wx, sy : sy + wy] = level  # later rectangles overwrite, as upstream
+    return heights
+
+
+def _stepping_stones(
+    x: np.ndarray, y: np.ndarray, size_m: float, gap_m: float, cell_size_m: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Square stones of side size_m at height 0, gap_m apart, over 1 m pits; rows shifted at random."""
+    n = x.shape[0]
+    stone = max(1, int(round(size_m / cell_size_m)))
+    gap = int(round(gap_m / cell_size_m))
+    if gap == 0:
+        return np.zeros((n, n))
+    pitch = stone + gap
+    ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    row_shift = rng.integers(0, pitch, size=n // pitch + 1)
+    on_stone = ((ix % pitch) < stone) & (((iy + row_shift[ix // pitch]) % pitch) < stone)
+    return np.where(on_stone, 0.0, -STONE_PIT_DEPTH_M)
+
+
+def _radial_corridors(x: np.ndarray, y: np.ndarray, width_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(annulus, corridor) masks: 8 radial corridors of full width width_m between the radii."""
+    radius = np.hypot(x, y)
+    angle = np.arctan2(y, x)
+    spacing = 2.0 * np.pi / RADIAL_CORRIDORS
+    off_axis = angle - np.round(angle / spacing) * spacing  # angle to the nearest corridor axis
+    lateral_m = radius * np.abs(np.sin(off_axis))
+    annulus = (radius > RADIAL_INNER_M) & (radius <= RADIAL_OUTER_M)
+    return annulus, annulus & (lateral_m < width_m / 2)
+
+
+def make_tile(
+    type_name: str,
+    difficulty: float,
+    rng: np.random.Generator,
+    tile_size_m: float = 8.0,
+    cell_size_m: float = 0.05,
+    *,
+    inverted: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One tile: (heights_m float32 (n, n), labels uint8 (n, n)), vertex [n//2, n//2] at the centre.
+
+    inverted turns a smooth slope into a pit (walk up out of it) instead of a hill.
+    """
+    if type_name not in TERRAIN_TYPES:
+        raise ValueError(f"unknown terrain type {type_name!r}; expected one of {TERRAIN_TYPES}")
+    p = tile_parameters(difficulty)
+    x, y = _tile_grid(tile_size_m, cell_size_m)
+    n = x.shape[0]
+    half_m = n // 2 * cell_size_m
+    own_class = CLASS_ID[CLASS_OF_TYPE[type_name]]
+    platform = _square_radius(x, y) <= PLATFORM_SIZE_M / 2
+    level_ground = platform
+
+    if type_name == "flat":
+        heights = np.zeros((n, n))
+    elif type_name == "smooth_slope":
+        heights = _pyramid_slope(x, y, -p.slope if inverted else p.slope, half_m)
+    elif type_name == "rough_slope":
+        heights = _pyramid_slope(x, y, p.slope, half_m) + _rough_noise(
+            n, p.rough_amplitude_m, cell_size_m, rng
+        )
+        level_ground = np.zeros_like(platform)  # noise covers the platform too
+    elif type_name == "stairs_up":
+        heights = _pyramid_stairs(x, y, -p.step_height_m, half_m)  # a pit: climb out of it
+    elif type_name == "stairs_down":
+        heights = _pyramid_stairs(x, y, p.step_height_m, half_m)
+    elif type_name == "discrete_obstacles":
+        heights = np.where(platform, 0.0, _discrete_obstacles(n, p.obstacle_height_m, cell_size_m, rng))
+    elif type_name == "stepping_stones":
+        level_ground = _square_radius(x, y) <= STONES_PLATFORM_SIZE_M / 2
+        stones = _stepping_stones(x, y, p.stone_size_m, p.stone_gap_m, cell_size_m, rng)
+        heights = np.where(level_ground, 0.0, stones)
+    else:  # trench or bridge
+        width = p.trench_width_m if type_name == "trench" else p.bridge_width_m
+        annulus, corridor = _radial_corridors(x, y, width)
+        off_path = TRENCH_WALL_HEIGHT_M if type_name == "trench" else -BRIDGE_DROP_M
+        heights = np.where(annulus & ~corridor, off_path, 0.0)
+        level_ground = ~annulus
+
+    # Spawn area: level at the height of the tile centre.
+    spawn = _square_radius(x, y) <= SPAWN_SIZE_M / 2
+    heights = np.where(spawn, heights[n // 2, n // 2], heights)
+    labels = np.where(level_ground | spawn, CLASS_ID["flat"], own_class).astype(np.uint8)
+    return heights.astype(np.float32), labels
+
+
+# --- the matrix --------------------------------------------------------------------------------
+
+
+def column_types(cols: int = 20) -> tuple[str, ...]:
+    """Terrain type of each column: choice = j / cols + 0.001 against cumulative proportions (upstream)."""
+    names = list(TYPE_PROPORTIONS)
+    cumulative = np.cumsum([TYPE_PROPORTIONS[name] for name in names])
+    choices = np.arange(cols) / cols + 0.001
+    picks = np.minimum(np.searchsorted(cumulative, choices, side="right"), len(names) - 1)
+    return tuple(names[k] for k in picks)
+
+
+@dataclass(frozen=True)
+class TerrainMatrix:
+    """The generated matrix: one HeightField plus what the curriculum needs per tile."""
+
+    field: HeightField
+    tile_types: np.ndarray  # (rows, cols) str
+    difficulties: np.ndarray  # (rows,)
+    tile_size_m: float
+    seed: int
+
+    @property
+    def rows(self) -> int:
+        return self.tile_types.shape[0]
+
+    @property
+    def cols(self) -> int:
+        return self.tile_types.shape[1]
+
+    @property
+    def tile_centers_xy(self) -> np.ndarray:
+        """(rows, cols, 2) world x, y of every tile centre (m); tile (0, 0) spans [0, 8) x [0, 8)."""
+        cx = (np.arange(self.rows) + 0.5) * self.tile_size_m
+        cy = (np.arange(self.cols) + 0.5) * self.tile_size_m
+        return np.stack(np.meshgrid(cx, cy, indexing="ij"), axis=-1)
+
+    def tile_origin_xy(self, row: int, col: int) -> tuple[float, float]:
+        """World x, y (m) of the centre of tile (row, col)."""
+        if not (0 <= row < self.rows and 0 <= col < self.cols):
+            raise IndexError(f"tile ({row}, {col}) outside the {self.rows} x {self.cols} matrix")
+        return ((row + 0.5) * self.tile_size_m, (col + 0.5) * self.tile_size_m)
+
+    def spawn_xy(self, row: int, col: int, rng: np.random.Generator, n: int = 1) -> np.ndarray:
+        """(n, 2) points drawn uniformly in the 1 x 1 m level spawn area of a tile."""
+        cx, cy = self.tile_origin_xy(row, col)
+        return np.array([cx, cy]) + rng.uniform(-SPAWN_SIZE_M / 2, SPAWN_SIZE_M / 2, size=(n, 2))
+
+
+def generate_terrain_matrix(
+    rows: int = 10,
+    cols: int = 20,
+    tile_size_m: float = 8.0,
+    cell_size_m: float = 0.05,
+    seed: int = 0,
+    difficulty_rows: np.ndarray | list[float] | None = None,
+    border_size_m: float = DEFAULT_BORDER_M,
+) -> TerrainMatrix:
+    """Build the matrix: rows along world x, columns along y, a level border around it.
+
+    difficulty_rows overrides the difficulty of each row (default i / rows).
+    Every tile draws from its own child of SeedSequence(seed), so a tile does
+    not change when another tile's type or size does.
+    """
+    if rows < 1 or cols < 1:
+        raise ValueError(f"rows and cols must be >= 1, got {rows} x {cols}")
+    if difficulty_rows is None:
+        difficulties = np.arange(rows) / rows
+    else:
+        difficulties = np.asarray(difficulty_rows, dtype=np.float64)
+        if difficulties.shape != (rows,):
+            raise ValueError(f"difficulty_rows must have {rows} entries, got shape {difficulties.shape}")
+    n = int(round(tile_size_m / cell_size_m))
+    border = int(round(border_size_m / cell_size_m))
+    heights = np.zeros((rows * n + 2 * border, cols * n + 2 * border), dtype=np.float32)
+    labels = np.full(heights.shape, CLASS_ID["flat"], dtype=np.uint8)
+    types = column_types(cols)
+    first_smooth = types.index("smooth_slope") if "smooth_slope" in types else -1
+    smooth_count = types.count("smooth_slope")
+    tile_seeds = np.random.SeedSequence(seed).spawn(rows * cols)
+    for col, type_name in enumerate(types):
+        # Upstream makes the first half of the smooth-slope columns pits (choice < p0 / 2).
+        inverted = type_name == "smooth_slope" and col - first_smooth < smooth_count / 2
+        for row in range(rows):
+            rng = np.random.default_rng(tile_seeds[row * cols + col])
+            tile_h, tile_l = make_tile(
+                type_name, difficulties[row], rng, tile_size_m, cell_size_m, inverted=inverted
+            )
+            x0, y0 = border + row * n, border + col * n
+            heights[x0 : x0 + n, y0 : y0 + n] = tile_h
+            labels[x0 : x0 + n, y0 : y0 + n] = tile_l
+    field = HeightField(heights, cell_size_m, (-border * cell_size_m, -border * cell_size_m), labels)
+    tile_types = np.array([list(types)] * rows)
+    return TerrainMatrix(field, tile_types, difficulties, float(tile_size_m), int(seed))
