@@ -188,3 +188,21 @@ def test_bad_inputs_raise_clear_errors():
     state.joint_vel_radps = np.full(12, np.nan)
     with pytest.raises(ValueError, match="state.joint_vel_radps contains non-finite"):
         build(state)
+
+
+@pytest.mark.parametrize("field", ["base_quat_xyzw", "base_lin_vel_body_mps", "joint_pos_rad"])
+def test_non_finite_inputs_are_named(field):
+    state = standing_state()
+    getattr(state, field)[0] = np.inf
+    with pytest.raises(ValueError, match=f"state.{field} contains non-finite"):
+        build(state)
+
+
+def test_non_finite_terrain_is_named_and_ignored_without_heights():
+    heights = np.zeros(C.HEIGHT_MAP_SIZE)
+    heights[10] = np.nan
+    with pytest.raises(ValueError, match="terrain_heights_m contains non-finite"):
+        build(standing_state(), heights=heights)
+    # The baseline never reads the height map, so a broken one doesn't matter to it.
+    obs = S.build_observation(standing_state(), np.zeros(3), np.zeros(12), heights, S.BASELINE_OBS_TERMS)
+    assert obs.shape == (48,)

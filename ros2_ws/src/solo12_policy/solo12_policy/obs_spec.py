@@ -17,6 +17,7 @@ scaling, so its amplitude in the observation is noise * noise_level * scale
 (legged_gym `_get_noise_scale_vec`), uniform in [-1, 1] times that.
 """
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -168,19 +169,34 @@ def projected_gravity(quat_xyzw: np.ndarray) -> np.ndarray:
         raise ValueError(f"quaternion has shape {q.shape}, expected (..., 4) in x y z w order")
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if not np.all(norm > 1e-9):
-        raise ValueError("quaternion of zero length; expected a rotation in x y z w order")
+        raise ValueError("quaternion of zero length or non-finite; expected a rotation in x y z w order")
     x, y, z, w = np.moveaxis(q / norm, -1, 0)
     # Third row of R (x y z w), i.e. R^T e_z, negated. R[2] = (2(xz - wy), 2(yz + wx), 1 - 2(x^2 + y^2)).
     return -np.stack((2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)), axis=-1)
 
 
-def _checked(name: str, value, shape: tuple[int, ...], check_finite: bool) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
-    if array.shape != shape:
-        raise ValueError(f"{name} has shape {array.shape}, expected {shape}")
-    if check_finite and not np.all(np.isfinite(array)):
-        raise ValueError(f"{name} contains non-finite values")
-    return array
+@functools.lru_cache(maxsize=32)
+def _layout(term_names: tuple[str, ...]) -> tuple[tuple[ObsTerm, ...], np.ndarray, np.ndarray, np.ndarray]:
+    """Terms, per-element scale and clip bounds of a layout, computed once per layout."""
+    terms = spec_terms(term_names)
+    scale, upper = scale_vector(term_names), clip_vector(term_names)
+    lower = -upper
+    for array in (scale, lower, upper):
+        array.flags.writeable = False  # shared by every call
+    return terms, scale, lower, upper
+
+
+# Which inputs each term is made of, to name the culprit of a non-finite value.
+_INPUTS_OF_TERM = {
+    "base_lin_vel": ("state.base_lin_vel_body_mps",),
+    "base_ang_vel": ("state.base_ang_vel_body_radps",),
+    "projected_gravity": ("state.base_quat_xyzw",),
+    "commands": ("command",),
+    "joint_pos": ("state.joint_pos_rad",),
+    "joint_vel": ("state.joint_vel_radps",),
+    "actions": ("last_action",),
+    "heights": ("state.base_pos_m", "terrain_heights_m"),
+}
 
 
 def build_observation(
@@ -196,8 +212,10 @@ def build_observation(
     command: (..., 3) vx, vy (m/s), yaw rate (rad/s). last_action: (..., 12) the previous
     raw policy output. terrain_heights_m: (..., 693) absolute terrain heights (m) of the
     yaw-aligned grid around the base, needed only when "heights" is named.
+    ValueError (naming the input) for a wrong shape or, with check_finite, a non-finite value.
     """
-    terms = spec_terms(term_names)
+    names = tuple(term_names)
+    terms, scale, lower, upper = _layout(names)
     base_pos = np.asarray(state.base_pos_m, dtype=np.float64)
     if base_pos.ndim < 1 or base_pos.shape[-1] != 3:
         raise ValueError(f"state.base_pos_m has shape {base_pos.shape}, expected (..., 3)")
@@ -213,11 +231,16 @@ def build_observation(
         "command": (command, 3),
         "last_action": (last_action, nj),
     }
-    if "heights" in term_names:
+    if "heights" in names:
         if terrain_heights_m is None:
             raise ValueError("the observation names 'heights' but no terrain_heights_m were given")
         inputs["terrain_heights_m"] = (terrain_heights_m, C.HEIGHT_MAP_SIZE)
-    a = {name: _checked(name, value, batch + (size,), check_finite) for name, (value, size) in inputs.items()}
+    a = {}
+    for name, (value, size) in inputs.items():
+        array = np.asarray(value, dtype=np.float64)
+        if array.shape != batch + (size,):
+            raise ValueError(f"{name} has shape {array.shape}, expected {batch + (size,)}")
+        a[name] = array
 
     def raw_term(name: str) -> np.ndarray:
         # The term's physical value before scaling.
@@ -226,7 +249,10 @@ def build_observation(
         if name == "base_ang_vel":
             return a["state.base_ang_vel_body_radps"]
         if name == "projected_gravity":
-            return projected_gravity(a["state.base_quat_xyzw"])
+            quat = a["state.base_quat_xyzw"]
+            if check_finite and not np.isfinite(quat).all():  # else its normalisation fails first
+                raise ValueError("state.base_quat_xyzw contains non-finite values")
+            return projected_gravity(quat)
         if name == "commands":
             return a["command"]
         if name == "joint_pos":
@@ -239,12 +265,15 @@ def build_observation(
             return a["state.base_pos_m"][..., 2:3] - C.NOMINAL_BASE_HEIGHT_M - a["terrain_heights_m"]
         raise AssertionError(f"spec term {name!r} has no builder")  # spec and builder out of step
 
-    obs = np.empty(batch + (sum(term.size for term in terms),), dtype=np.float32)
+    raw = np.empty(batch + (scale.size,), dtype=np.float64)
     start = 0
     for term in terms:
-        bound = min(term.clip, OBS_CLIP)
-        obs[..., start : start + term.size] = np.clip(
-            raw_term(term.name) * term.scale_vector(), -bound, bound
-        )
+        raw[..., start : start + term.size] = raw_term(term.name)
         start += term.size
-    return obs
+    if check_finite and not np.isfinite(raw).all():
+        bad = [n for t in terms for n in _INPUTS_OF_TERM[t.name] if not np.isfinite(a[n]).all()]
+        raise ValueError(f"{', '.join(dict.fromkeys(bad)) or 'an input'} contains non-finite values")
+    # Scale, then clip each element to its term's bound (heights +-1.25, the rest +-OBS_CLIP).
+    np.multiply(raw, scale, out=raw)
+    np.clip(raw, lower, upper, out=raw)
+    return raw.astype(np.float32)
