@@ -113,3 +113,42 @@ def test_pybullet_adapter_topics_commands_and_command_timeout(domain_id, probe, 
             lambda: any("no joint_commands" in s.message for d in got["diag"] for s in d.status), 3.0
         )
         assert proc.alive()
+
+
+def test_pd_bridge_stands_the_robot_up_through_hardware_node(domain_id, probe, tmp_path):
+    """The bridge drives hardware_node exactly as it drives sim_node: stand_up, then damp."""
+    from std_srvs.srv import Trigger
+
+    config = write_config(tmp_path, command_timeout_s=0.3)
+    node = probe.node
+    odom: list[Odometry] = []
+    bridge: list[str] = []
+    node.create_subscription(Odometry, "odom", odom.append, BEST_EFFORT)
+    node.create_subscription(String, "pd_bridge/state", lambda m: bridge.append(m.data), LATCHED)
+    clients = {name: node.create_client(Trigger, f"pd_bridge/{name}") for name in ("stand_up", "damp")}
+
+    def call(name: str) -> bool:
+        client = clients[name]
+        assert probe.spin_until(client.service_is_ready, 20.0)
+        future = client.call_async(Trigger.Request())
+        assert probe.spin_until(future.done, 10.0)
+        return future.result().success
+
+    relaxed = {"joint_state_timeout_s": 0.5, "imu_timeout_s": 0.5}
+    hw_params = {"adapter": "pybullet", "config": config}
+    with (
+        NodeProcess("solo12_pd_bridge", "hardware_node", domain_id, params=hw_params) as hardware,
+        NodeProcess("solo12_pd_bridge", "pd_bridge_node", domain_id, params=relaxed) as bridge_node,
+    ):
+        assert probe.spin_until(lambda: odom and bridge, 30.0), hardware.output() + bridge_node.output()
+        probe.spin_for(1.0)  # passive: the robot has dropped onto the ground
+        lying_m = odom[-1].pose.pose.position.z
+        assert call("stand_up"), bridge_node.output()
+        assert probe.spin_until(lambda: bridge[-1] == "standing", 15.0), bridge_node.output()
+        probe.spin_for(1.0)
+        standing_m = odom[-1].pose.pose.position.z
+        assert lying_m < 0.08 and standing_m > 0.15, (lying_m, standing_m)  # nominal 0.215, Kp 5 sags
+        assert call("damp")
+        probe.spin_for(2.0)
+        assert odom[-1].pose.pose.position.z < standing_m - 0.03  # damping lets it sink
+        assert hardware.alive() and bridge_node.alive()
