@@ -21,7 +21,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-
+            "sim_node = solo12_sim.sim_node:main",
         ],
     },
 )

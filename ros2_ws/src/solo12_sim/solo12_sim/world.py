@@ -166,7 +166,13 @@ class SimWorld:
 
     @property
     def time_s(self) -> float:
+        """Simulated time since the last reset (s)."""
         return self._steps * PHYSICS_DT_S
+
+    @property
+    def step_count(self) -> int:
+        """Physics steps since the last reset."""
+        return self._steps
 
     # ----- state
 

@@ -1,0 +1,296 @@
+"""sim_node: the PyBullet SOLO12 (solo12_sim.world) in real time, behind the robot's topic contract.
+
+Physics runs in a dedicated thread in chunks, paced against the wall clock at
+real_time_factor (0: as fast as it can). The thread steps the world up to the
+next publish event, publishes joint_states and imu (joint_state_rate_hz, default
+500) and ground-truth odom (odom_rate_hz, default 200: frame odom -> base_link,
+twist in base_link) on simulated-time deadlines, then sleeps until the wall clock
+catches up. If it falls behind by more than MAX_LAG_S it re-anchors instead of
+bursting to catch up, and the real-time factor on diagnostics shows it.
+
+joint_commands (JointTrajectory) are decoded with solo12_pd_bridge.joint_command_codec;
+a bad one is logged (with its reason, throttled) and ignored, the last good one kept.
+Until a first good command arrives the joints are passive. sim/reset (std_srvs/Trigger)
+puts the robot back at the course's start pose.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from solo12_description import constants as C
+from solo12_pd_bridge.joint_command_codec import CommandError, decode
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from solo12_sim.world import PHYSICS_DT_S, RobotState, SimWorld, WorldConfig
+
+MAX_LAG_S = 0.05  # behind the wall clock by more than this: re-anchor rather than burst
+REJECTION_LOG_PERIOD_S = 1.0
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("sim")
+        course = self._param(
+            "course", "flat", "course name (solo12_terrain_classifier courses/) or YAML path"
+        )
+        gui = self._param("gui", False, "open the PyBullet GUI")
+        sensor_noise = self._param("sensor_noise", False, "Gaussian noise on joint states and imu")
+        self._rtf = self._param("real_time_factor", 1.0, "sim time per wall time; 0 runs as fast as it can")
+        js_rate_hz = self._param("joint_state_rate_hz", 500.0, "joint_states and imu rate, in sim time (Hz)")
+        odom_rate_hz = self._param("odom_rate_hz", 200.0, "ground-truth odom rate, in sim time (Hz)")
+        seed = self._param("seed", 0, "seed of the sensor noise")
+        if not self._rtf >= 0.0:
+            raise ValueError(f"real_time_factor must be >= 0, got {self._rtf}")
+        self._js_every = _steps_per_period(js_rate_hz, "joint_state_rate_hz")
+        self._odom_every = _steps_per_period(odom_rate_hz, "odom_rate_hz")
+        self._world = SimWorld(WorldConfig(course=course, gui=gui, sensor_noise=sensor_noise, seed=seed))
+        self._world_lock = threading.Lock()
+
+        sensor_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._js_pub = self.create_publisher(JointState, "joint_states", sensor_qos)
+        self._imu_pub = self.create_publisher(Imu, "imu", sensor_qos)
+        self._odom_pub = self.create_publisher(Odometry, "odom", sensor_qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(JointTrajectory, "joint_commands", self._on_command, 1)
+        self.create_service(Trigger, "sim/reset", self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+        # Reused messages: filling fields is cheaper than building 500 messages a second.
+        self._js_msg = JointState(name=list(C.JOINT_NAMES))
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = "base_link"
+        self._odom_msg = Odometry()
+        self._odom_msg.header.frame_id = "odom"
+        self._odom_msg.child_frame_id = "base_link"
+
+        # Counters since the last diagnostics (written by the physics thread, read under the lock).
+        self._stats = _Stats()
+        self._commands_received = 0
+        self._commands_rejected = 0
+        self._last_rejection = ""
+        self._last_log_s: dict[str, float] = {}
+        self._fallen = False
+        self._running = True
+        self._physics_error: str | None = None
+        self._anchor = (time.monotonic(), 0)  # (wall s, sim step) the pacing counts from; under _world_lock
+        self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
+        self._thread.start()
+        start_pos, _ = self._world.start_pose()
+        self.get_logger().info(
+            f"sim up: course {course!r}, start ({start_pos[0]:.2f}, {start_pos[1]:.2f}, "
+            f"{start_pos[2]:.2f}) m, physics {1 / PHYSICS_DT_S:.0f} Hz, joint_states/imu {js_rate_hz:g} Hz, "
+            f"odom {odom_rate_hz:g} Hz, "
+            f"real_time_factor {self._rtf:g}, sensor_noise={sensor_noise}; joints passive until a command"
+        )
+
+    def _param(self, name: str, default, description: str):
+        return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+
+    # ----- physics thread
+
+    def _physics_loop(self) -> None:
+        try:
+            self._run_physics()
+        except Exception as error:  # noqa: BLE001 - report any failure once and end the node
+            self._physics_error = f"{type(error).__name__}: {error}"
+            self.get_logger().fatal(f"physics thread stopped: {self._physics_error}")
+            rclpy.try_shutdown(context=self.context)
+
+    def _run_physics(self) -> None:
+        world = self._world
+        while self._running:
+            with self._world_lock:  # a reset (service) happens between chunks, never inside one
+                step = world.step_count
+                anchor = self._anchor
+                # Step up to the next publish event (a multiple of one of the two periods).
+                target = min((step // every + 1) * every for every in (self._js_every, self._odom_every))
+                t0 = time.perf_counter()
+                world.step(target - step)
+                self._stats.add_steps(target - step, time.perf_counter() - t0)
+                state = world.read_state()
+            self._fallen = state.fallen
+            stamp = self.get_clock().now().to_msg()
+            if target % self._js_every == 0:
+                self._publish_sensors(state, stamp)
+            if target % self._odom_every == 0:
+                self._publish_odom(state, stamp)
+            if self._rtf > 0.0:
+                self._pace(anchor, target)
+
+    def _pace(self, anchor: tuple[float, int], step: int) -> None:
+        """Sleep until the wall clock reaches `step`; re-anchor when too far behind to catch up."""
+        anchor_wall_s, anchor_step = anchor
+        due_wall_s = anchor_wall_s + (step - anchor_step) * PHYSICS_DT_S / self._rtf
+        lag_s = time.monotonic() - due_wall_s
+        if lag_s < 0.0:
+            time.sleep(-lag_s)
+        elif lag_s > MAX_LAG_S:
+            with self._world_lock:
+                if self._anchor == anchor:  # unless a reset re-anchored meanwhile
+                    self._anchor = (time.monotonic(), step)
+            self._stats.lag_events += 1
+
+    def _publish_sensors(self, state: RobotState, stamp) -> None:
+        js = self._js_msg
+        js.header.stamp = stamp
+        js.position = state.joint_pos_rad.tolist()
+        js.velocity = state.joint_vel_rad_s.tolist()
+        js.effort = state.joint_effort_nm.tolist()
+        self._js_pub.publish(js)
+        imu = self._imu_msg
+        imu.header.stamp = stamp
+        o, w, a = imu.orientation, imu.angular_velocity, imu.linear_acceleration
+        o.x, o.y, o.z, o.w = state.imu_quat_xyzw.tolist()
+        w.x, w.y, w.z = state.imu_gyro_rad_s.tolist()
+        a.x, a.y, a.z = state.imu_accel_m_s2.tolist()
+        self._imu_pub.publish(imu)
+        self._stats.sensor_msgs += 1
+
+    def _publish_odom(self, state: RobotState, stamp) -> None:
+        odom = self._odom_msg
+        odom.header.stamp = stamp
+        p, o = odom.pose.pose.position, odom.pose.pose.orientation
+        p.x, p.y, p.z = state.base_pos_m.tolist()
+        o.x, o.y, o.z, o.w = state.base_quat_xyzw.tolist()
+        v, w = odom.twist.twist.linear, odom.twist.twist.angular
+        v.x, v.y, v.z = state.base_lin_vel_body_m_s.tolist()
+        w.x, w.y, w.z = state.base_ang_vel_body_rad_s.tolist()
+        self._odom_pub.publish(odom)
+        self._stats.odom_msgs += 1
+
+    # ----- executor callbacks
+
+    def _on_command(self, msg: JointTrajectory) -> None:
+        self._commands_received += 1
+        try:
+            command = decode(msg)
+        except CommandError as error:
+            self._commands_rejected += 1
+            self._last_rejection = str(error)
+            now_s = time.monotonic()
+            if now_s - self._last_log_s.get(str(error), -float("inf")) >= REJECTION_LOG_PERIOD_S:
+                self._last_log_s[str(error)] = now_s
+                self.get_logger().warning(
+                    f"ignored joint_commands ({self._commands_rejected} so far), "
+                    f"keeping the last good one: {error}"
+                )
+            return
+        self._world.set_command(command)  # one reference swap; the physics thread reads it per chunk
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._world_lock:
+            self._world.reset()
+            self._anchor = (time.monotonic(), 0)
+            pos, _ = self._world.start_pose()
+        response.success = True
+        response.message = f"reset to the start pose ({pos[0]:.2f}, {pos[1]:.2f}, {pos[2]:.2f}) m"
+        self.get_logger().info(response.message)
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        snapshot = self._stats.take()
+        status = DiagnosticStatus(name="sim", hardware_id="pybullet")
+        if self._physics_error:
+            status.level, status.message = DiagnosticStatus.ERROR, self._physics_error
+        elif self._rtf > 0.0 and snapshot["real_time_factor"] < 0.9 * self._rtf:
+            status.level, status.message = DiagnosticStatus.WARN, "slower than real time"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "running"
+        values = {
+            **{k: f"{v:.3f}" if isinstance(v, float) else str(v) for k, v in snapshot.items()},
+            "target_real_time_factor": f"{self._rtf:g}",
+            "commands_received": str(self._commands_received),
+            "commands_rejected": str(self._commands_rejected),
+            "last_rejection": self._last_rejection,
+            "passive": str(self._world.command is None),
+            "fallen": str(self._fallen),
+            "course": self._world.config.course,
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+    def destroy_node(self) -> None:
+        self._running = False
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        self._world.close()
+        super().destroy_node()
+
+
+class _Stats:
+    """Physics-thread counters; `take()` returns rates since the last call and restarts them."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._since_wall_s = time.monotonic()
+        self.steps = 0
+        self.step_time_s = 0.0
+        self.sensor_msgs = 0
+        self.odom_msgs = 0
+        self.lag_events = 0
+
+    def add_steps(self, n: int, seconds: float) -> None:
+        with self._lock:
+            self.steps += n
+            self.step_time_s += seconds
+
+    def take(self) -> dict[str, float | int]:
+        with self._lock:
+            now_s = time.monotonic()
+            wall_s = max(1e-9, now_s - self._since_wall_s)
+            result = {
+                "real_time_factor": self.steps * PHYSICS_DT_S / wall_s,
+                "step_time_us": 1e6 * self.step_time_s / max(1, self.steps),
+                "joint_states_hz": self.sensor_msgs / wall_s,
+                "imu_hz": self.sensor_msgs / wall_s,
+                "odom_hz": self.odom_msgs / wall_s,
+                "lag_events": self.lag_events,
+            }
+            self._since_wall_s = now_s
+            self.steps, self.step_time_s, self.sensor_msgs, self.odom_msgs, self.lag_events = 0, 0.0, 0, 0, 0
+        return result
+
+
+def _steps_per_period(rate_hz: float, name: str) -> int:
+    """Physics steps between two publications; the rate must divide into whole 1 ms steps."""
+    if not (rate_hz > 0.0 and rate_hz <= 1.0 / PHYSICS_DT_S):
+        raise ValueError(f"{name} must be in (0, {1 / PHYSICS_DT_S:g}] Hz, got {rate_hz}")
+    return max(1, round(1.0 / (rate_hz * PHYSICS_DT_S)))
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except (ValueError, FileNotFoundError, RuntimeError) as error:  # bad parameter or course: exit once
+        print(f"sim_node: {error}", file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        failed = node._physics_error is not None
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if failed:
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,121 @@
+"""sim_node over real DDS: topics, names and frames; reset; joint commands applied, bad ones ignored."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_harness import NodeProcess
+from sensor_msgs.msg import Imu, JointState
+from solo12_description import constants as C
+from solo12_pd_bridge.joint_command_codec import JointCommand, encode
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+pytestmark = pytest.mark.ros
+
+STAND = JointCommand.position(C.NOMINAL_JOINT_POS, C.STANDUP_KP_NM_PER_RAD, C.STANDUP_KD_NM_S_PER_RAD)
+FLAT_START_XY = (2.0, 0.0)  # courses/flat.yaml start_pose
+
+
+class SimListener:
+    """Keeps the latest joint_states, imu, odom and diagnostics; sends joint_commands and resets."""
+
+    def __init__(self, probe) -> None:
+        self.probe = probe
+        node = probe.node
+        best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.joint_states: list[JointState] = []
+        self.imus: list[Imu] = []
+        self.odoms: list[Odometry] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        node.create_subscription(JointState, "joint_states", self.joint_states.append, best_effort)
+        node.create_subscription(Imu, "imu", self.imus.append, best_effort)
+        node.create_subscription(Odometry, "odom", self.odoms.append, best_effort)
+        node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append, 10)
+        self.command_pub = node.create_publisher(JointTrajectory, "joint_commands", 1)
+        self.reset_client = node.create_client(Trigger, "sim/reset")
+
+    def wait_all(self, timeout_s: float = 30.0) -> bool:
+        return self.probe.spin_until(lambda: self.joint_states and self.imus and self.odoms, timeout_s)
+
+    def base_z(self) -> float:
+        return self.odoms[-1].pose.pose.position.z
+
+    def joint_error(self, q_ref: np.ndarray) -> float:
+        msg = self.joint_states[-1]
+        q = np.array([msg.position[list(msg.name).index(n)] for n in C.JOINT_NAMES])
+        return float(np.max(np.abs(q - q_ref)))
+
+    def diagnostic(self, key: str) -> str | None:
+        for array in reversed(self.diagnostics):
+            for kv in array.status[0].values:
+                if kv.key == key:
+                    return kv.value
+        return None
+
+    def send_for(self, message: JointTrajectory, seconds: float, period_s: float = 0.01) -> None:
+        """Publish a command at 100 Hz for `seconds`, as the bridge would."""
+        timer = self.probe.node.create_timer(period_s, lambda: self.command_pub.publish(message))
+        self.probe.spin_for(seconds)
+        self.probe.node.destroy_timer(timer)  # then silence: the sim must keep the last command
+
+    def reset(self) -> Trigger.Response:
+        assert self.probe.spin_until(self.reset_client.service_is_ready, 20.0)
+        self.probe.spin_for(0.2)  # let the reply reader be discovered too
+        future = self.reset_client.call_async(Trigger.Request())
+        assert self.probe.spin_until(future.done, 20.0), "sim/reset did not answer"
+        return future.result()
+
+
+def test_publishes_named_joint_states_imu_and_odom_in_the_right_frames(domain_id, probe):
+    sim_topics = SimListener(probe)
+    with NodeProcess("solo12_sim", "sim_node", domain_id) as sim:
+        assert sim_topics.wait_all(), sim.output()
+        js = sim_topics.joint_states[-1]
+        assert list(js.name) == list(C.JOINT_NAMES)
+        assert len(js.position) == len(js.velocity) == len(js.effort) == 12
+        assert all(math.isfinite(v) for v in [*js.position, *js.velocity, *js.effort])
+        imu = sim_topics.imus[-1]
+        assert imu.header.frame_id == "base_link"
+        o = imu.orientation
+        assert math.isclose(math.sqrt(o.x**2 + o.y**2 + o.z**2 + o.w**2), 1.0, rel_tol=1e-6)
+        odom = sim_topics.odoms[-1]
+        assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+        p = odom.pose.pose.position
+        assert (p.x, p.y) == pytest.approx(FLAT_START_XY, abs=0.1)
+        # No command yet: the joints are passive, the robot collapses from its 0.25 m spawn.
+        assert probe.spin_until(lambda: sim_topics.base_z() < 0.1, 20.0), sim_topics.base_z()
+        np.testing.assert_array_equal(sim_topics.joint_states[-1].effort, 0.0)
+        assert probe.spin_until(lambda: sim_topics.diagnostic("real_time_factor") is not None, 10.0)
+        assert sim_topics.diagnostic("passive") == "True"
+        assert float(sim_topics.diagnostic("step_time_us")) > 0.0
+
+
+def test_applies_commands_ignores_bad_ones_and_resets(domain_id, probe):
+    sim_topics = SimListener(probe)
+    with NodeProcess("solo12_sim", "sim_node", domain_id) as sim:
+        assert sim_topics.wait_all(), sim.output()
+        probe.spin_for(1.0)  # passive: lying, far from the nominal pose
+        assert sim_topics.base_z() < 0.1
+        sim_topics.send_for(encode(STAND), 2.0)
+        # The PD law pulled the joints to the nominal pose and the robot stands on them.
+        assert sim_topics.joint_error(C.NOMINAL_JOINT_POS) < 0.2
+        assert sim_topics.base_z() > 0.15
+        bad = encode(STAND)
+        bad.points[0].positions = [math.nan] * 12
+        sim_topics.command_pub.publish(bad)
+        assert sim.wait_for_output("ignored joint_commands (1 so far)", 10.0), sim.output()
+        assert "points[0].positions (q_ref): non-finite value" in sim.output()
+        probe.spin_for(0.5)
+        assert sim_topics.base_z() > 0.15  # no command for 0.5 s, one bad: still standing on the last good
+        response = sim_topics.reset()
+        assert response.success and "reset to the start pose (2.00, 0.00, 0.25)" in response.message
+        probe.spin_until(lambda: sim_topics.base_z() > 0.2, 5.0)
+        p = sim_topics.odoms[-1].pose.pose.position
+        assert (p.x, p.y) == pytest.approx(FLAT_START_XY, abs=0.02)
+        assert probe.spin_until(lambda: sim_topics.diagnostic("commands_rejected") == "1", 5.0)
