@@ -16,17 +16,23 @@ from solo12_terrain_classifier.heightmap import HeightMapSampler
 from solo12_terrain_classifier.terrain import generate_terrain_matrix
 
 
-def time_sampler(sampler: HeightMapSampler, n: int, repeats: int, rng: np.random.Generator) -> float:
-    """Median seconds per sample() call for n bases at random poses inside the matrix."""
+def time_sampler(
+    sampler: HeightMapSampler, n: int, repeats: int, rng: np.random.Generator
+) -> tuple[float, float]:
+    """Median (wall, process CPU) seconds per sample() call for n bases at random poses in the matrix.
+
+    CPU time is the steadier figure on a shared machine: other processes inflate wall time.
+    """
     x_max, y_max = sampler.field.bounds_m[1], sampler.field.bounds_m[3]
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats + 1):
         base = rng.uniform([0.0, 0.0], [x_max - 4.0, y_max - 4.0], size=(n, 2))
         yaw = rng.uniform(-np.pi, np.pi, size=n)
-        start = time.perf_counter()
+        start_wall, start_cpu = time.perf_counter(), time.process_time()
         sampler.sample(base, yaw)
-        times.append(time.perf_counter() - start)
-    return float(np.median(times[1:]))  # the first call pays page faults
+        wall.append(time.perf_counter() - start_wall)
+        cpu.append(time.process_time() - start_cpu)
+    return float(np.median(wall[1:])), float(np.median(cpu[1:]))  # the first call pays page faults
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -52,14 +58,17 @@ def main(argv: list[str] | None = None) -> None:
     rng = np.random.default_rng(args.seed)
     results = {}
     for n in (1, 1024, 4096):
-        seconds = time_sampler(sampler, n, args.repeats, rng)
-        results[n] = seconds
+        seconds, cpu_seconds = time_sampler(sampler, n, args.repeats, rng)
+        results[n] = (seconds, cpu_seconds)
         print(
-            f"N={n:5d}: {seconds * 1e3:8.3f} ms per call, {n / seconds:10.0f} height maps/s, "
-            f"{n * sampler.num_points / seconds / 1e6:6.1f} M points/s"
+            f"N={n:5d}: {seconds * 1e3:8.3f} ms per call (CPU {cpu_seconds * 1e3:8.3f} ms), "
+            f"{n / seconds:8.0f} height maps/s, {n * sampler.num_points / seconds / 1e6:5.1f} M points/s"
         )
-    seconds = results[4096]
-    print(f"n=4096 sample_ms={seconds * 1e3:.2f} samples_per_s={4096 / seconds:.0f}")
+    seconds, cpu_seconds = results[4096]
+    figures = (
+        f"sample_ms={seconds * 1e3:.2f} samples_per_s={4096 / seconds:.0f} cpu_ms={cpu_seconds * 1e3:.2f}"
+    )
+    print(f"n=4096 {figures}")
 
 
 if __name__ == "__main__":

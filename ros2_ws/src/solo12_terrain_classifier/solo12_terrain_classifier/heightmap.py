@@ -19,6 +19,8 @@ from solo12_description.constants import HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.heightfield import HeightField
 
+CHUNK_ROBOTS = 128  # robots per block: ~90k points, temporaries of a few 100 kB
+
 
 def grid_offsets_m(x_m: np.ndarray = HEIGHT_MAP_X_M, y_m: np.ndarray = HEIGHT_MAP_Y_M) -> np.ndarray:
     """(len(x) * len(y), 2) base-frame (x forward, y left) offsets of the grid points, y fastest."""
@@ -66,11 +68,37 @@ class HeightMapSampler:
         gx = (base[:, 0] - self.field.origin_xy_m[0]) / cell
         gy = (base[:, 1] - self.field.origin_xy_m[1]) / cell
         gx_int, gy_int = np.floor(gx), np.floor(gy)
-        rest_x = (gx - gx_int + reach).astype(np.float32)[:, None]
-        rest_y = (gy - gy_int + reach).astype(np.float32)[:, None]
-        cos = np.cos(yaw).astype(np.float32)[:, None]
-        sin = np.sin(yaw).astype(np.float32)[:, None]
-        # Point = base + R(yaw) @ offset.
+        per_robot = (
+            (gx - gx_int + reach).astype(np.float32)[:, None],
+            (gy - gy_int + reach).astype(np.float32)[:, None],
+            np.cos(yaw).astype(np.float32)[:, None],
+            np.sin(yaw).astype(np.float32)[:, None],
+            (gx_int - reach).astype(np.intp)[:, None],
+            (gy_int - reach).astype(np.intp)[:, None],
+            (gx - reach < 0.0)
+            | (gx + reach > self._nx - 2)
+            | (gy - reach < 0.0)
+            | (gy + reach > self._ny - 2),
+        )
+        heights = np.empty((base.shape[0], self.num_points), dtype=np.float32)
+        # Blocks of robots keep the temporaries in cache and out of fresh (page-faulting) memory.
+        for first in range(0, base.shape[0], CHUNK_ROBOTS):
+            block = slice(first, first + CHUNK_ROBOTS)
+            self._sample_block(*(value[block] for value in per_robot), out=heights[block])
+        return heights
+
+    def _sample_block(
+        self,
+        rest_x: np.ndarray,
+        rest_y: np.ndarray,
+        cos: np.ndarray,
+        sin: np.ndarray,
+        base_ix: np.ndarray,
+        base_iy: np.ndarray,
+        near_edge: np.ndarray,
+        out: np.ndarray,
+    ) -> None:
+        # Point = base + R(yaw) @ offset, in vertex indices relative to (base_ix, base_iy).
         fx = cos * self._offset_x
         tmp = sin * self._offset_y
         fx -= tmp
@@ -83,14 +111,8 @@ class HeightMapSampler:
         iy = fy.astype(np.intp)
         np.subtract(fx, ix, out=fx, casting="unsafe")  # now the in-cell fraction tx
         np.subtract(fy, iy, out=fy, casting="unsafe")
-        ix += (gx_int - reach).astype(np.intp)[:, None]
-        iy += (gy_int - reach).astype(np.intp)[:, None]
-        near_edge = (
-            (gx - reach < 0.0)
-            | (gx + reach > self._nx - 2)
-            | (gy - reach < 0.0)
-            | (gy + reach > self._ny - 2)
-        )
+        ix += base_ix
+        iy += base_iy
         if near_edge.any():
             self._clamp_rows(near_edge, ix, fx, self._nx)
             self._clamp_rows(near_edge, iy, fy, self._ny)
@@ -98,13 +120,12 @@ class HeightMapSampler:
         flat *= self._ny - 1
         flat += iy
         c = self._coeffs.take(flat).view(np.float32).reshape(flat.shape + (4,))
-        heights = c[..., 3] * fx
-        heights += c[..., 2]
-        heights *= fy
+        np.multiply(c[..., 3], fx, out=out)
+        out += c[..., 2]
+        out *= fy
         np.multiply(c[..., 1], fx, out=tmp)
-        heights += tmp
-        heights += c[..., 0]
-        return heights
+        out += tmp
+        out += c[..., 0]
 
     @staticmethod
     def _clamp_rows(rows: np.ndarray, index: np.ndarray, frac: np.ndarray, n: int) -> None:
