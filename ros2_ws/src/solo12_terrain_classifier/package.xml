@@ -15,6 +15,9 @@
   <exec_depend>solo12_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- pip: mujoco, pybullet (no apt packages on Ubuntu 24.04; requirements.txt pins them) -->
+  <exec_depend>python3-mujoco</exec_depend>
+  <exec_depend>python3-pybullet</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
