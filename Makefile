@@ -17,7 +17,7 @@ TASK ?= flat
 POLICY ?= policies/solo12_flat
 SIM ?= mujoco
 
-.PHONY: setup demo test lint train bench-train bench-policy bench-loop bench-heightmap \
+.PHONY: setup demo test lint train bench-model bench-train bench-policy bench-loop bench-heightmap \
 	eval eval-mujoco eval-classifier eval-table clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
@@ -55,6 +55,9 @@ eval-classifier: setup
 
 bench-heightmap: setup
 	$(PY) -m solo12_terrain_classifier.bench_heightmap $(ARGS)
+
+bench-model: setup
+	$(PY) -m solo12_description.measure $(ARGS)
 
 bench-train: setup
 	$(PY) -m training.bench_train $(ARGS)
