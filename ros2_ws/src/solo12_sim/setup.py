@@ -12,6 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -21,6 +22,7 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
+            "bringup = solo12_sim.bringup:main",
             "sim_node = solo12_sim.sim_node:main",
         ],
     },

@@ -17,6 +17,7 @@ A missing, corrupt or mismatched bundle: one log line with the reason, exit code
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -33,6 +34,7 @@ from solo12_description import constants as C
 
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
+from solo12_policy.inference import limit_blas_threads
 from solo12_policy.loop_stats import RollingStats
 from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, StepResult, Timeouts
 from solo12_policy.rate_loop import RateLoop
@@ -40,6 +42,9 @@ from solo12_policy.shipped_policy import default_policy_dir
 
 INPUTS = ("joint_states", "imu", "odom", "height_map", "cmd_vel")
 LOG_THROTTLE_S = 1.0
+# The loop thread needs the GIL within a fraction of a 10 ms period even while the executor
+# thread runs callbacks; CPython's default switch interval is 5 ms.
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 class PolicyLoadError(RuntimeError):
@@ -65,6 +70,11 @@ class PolicyNode(Node):
             "cmd_vel_timeout_s", 0.5, _desc("cmd_vel silence after which the command is 0")
         ).value
         window = p("stats_window_ticks", 100, _desc("ticks the timing statistics cover (100 = 1 s)")).value
+        rt_priority = p(
+            "realtime_priority",
+            20,
+            _desc("SCHED_FIFO priority of the policy loop thread; 0: normal scheduling"),
+        ).value
 
         self.policy_dir = policy or str(default_policy_dir())
         try:
@@ -72,6 +82,9 @@ class PolicyNode(Node):
         except BundleError as exc:
             raise PolicyLoadError(f"cannot run policy bundle {self.policy_dir}: {exc}") from None
         rate_hz = float(bundle.metadata["policy_rate_hz"])
+        # One BLAS thread: a second one fights the sim for the 2 cores and costs ms at p99.
+        blas_limited = limit_blas_threads(1)
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         self.runtime = PolicyRuntime(
             bundle, bundle.term_names, timeouts, CommandFilter(timeout_s=cmd_timeout_s)
         )
@@ -95,11 +108,26 @@ class PolicyNode(Node):
         self.create_subscription(Image, "height_map", self._on_height_map, sensor)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.loop = RateLoop(1.0 / rate_hz, self._tick, stats_capacity=window, name="policy_loop")
+        self.loop = RateLoop(
+            1.0 / rate_hz,
+            self._tick,
+            stats_capacity=window,
+            name="policy_loop",
+            realtime_priority=rt_priority,
+        )
         self.loop.start()
+        if rt_priority > 0 and not self.loop.realtime:
+            self.get_logger().info(
+                f"policy loop at normal priority (SCHED_FIFO refused: {self.loop.realtime_error})"
+            )
+        elif rt_priority > 1:
+            # The executor thread holds the GIL while it stores messages; at normal priority on a
+            # loaded machine it can be descheduled holding it and stall the real-time loop thread
+            # (priority inversion through the GIL). One step below the loop keeps it running.
+            set_thread_fifo(rt_priority - 1)
         self.get_logger().info(
             f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
-            f"{bundle.obs_size} values, {rate_hz:g} Hz"
+            f"{bundle.obs_size} values, {rate_hz:g} Hz; one BLAS thread: {blas_limited}"
         )
 
     # --- inputs (executor thread) ----------------------------------------------------------------
@@ -189,6 +217,7 @@ class PolicyNode(Node):
         period = self.loop.period_ms.summary()
         values["loop_hz"] = f"{1e3 / period.mean:.2f}" if period.count else "0"
         values["skipped_ticks"] = str(self.loop.skipped_ticks)
+        values["realtime"] = str(self.loop.realtime).lower()
         height_age_s = self.runtime.height_map_age_s(time.monotonic())
         values["height_map_age_ms"] = _ms(height_age_s)
         values["height_map_fallback_ticks"] = str(self.height_map_fallbacks)
@@ -222,6 +251,15 @@ class PolicyNode(Node):
     def destroy_node(self) -> None:
         self.loop.stop()
         super().destroy_node()
+
+
+def set_thread_fifo(priority: int) -> bool:
+    """SCHED_FIFO for the calling thread (Linux); False where not permitted."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return True
+    except (AttributeError, OSError):
+        return False
 
 
 def _desc(text: str):

@@ -7,6 +7,12 @@ that sleeps until an absolute deadline (deadline += period, never "sleep
 period") does not accumulate drift, and wakes as soon as the OS lets it; the
 executor releases the GIL while it waits for messages.
 
+Optionally the thread asks for SCHED_FIFO at `realtime_priority` (Linux; needs
+root or CAP_SYS_NICE / an rtprio limit): the loop then preempts the ordinary
+load of a shared machine. It costs little (one step of ~0.1-0.5 ms per 10 ms)
+and the kernel's RT throttling still bounds it. Without permission the loop
+runs at normal priority and says so (`realtime` stays False).
+
 If a tick is late by more than one period (the machine stalled), the missed
 ticks are dropped rather than run in a burst: a burst of policy steps would
 send the bridge stale-looking targets in a row for nothing.
@@ -14,6 +20,7 @@ send the bridge stale-looking targets in a row for nothing.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -31,6 +38,7 @@ class RateLoop:
         stats_capacity: int = 2000,
         clock: Callable[[], float] = time.monotonic,
         name: str = "rate_loop",
+        realtime_priority: int = 0,
     ) -> None:
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0 s, got {period_s}")
@@ -45,9 +53,25 @@ class RateLoop:
         self.skipped_ticks = 0
         self.ticks = 0
         self.error: BaseException | None = None
+        self.realtime_priority = int(realtime_priority)
+        self.realtime = False
+        self.realtime_error = ""
+        self._started = threading.Event()
 
     def start(self) -> None:
+        """Start the thread; returns once it has set its scheduling (see `realtime`)."""
         self._thread.start()
+        self._started.wait(timeout=1.0)
+
+    def _set_scheduling(self) -> None:
+        if self.realtime_priority <= 0:
+            return
+        try:
+            # pid 0 = the calling thread on Linux: only the loop thread becomes real time.
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
+            self.realtime = True
+        except (AttributeError, OSError) as exc:
+            self.realtime_error = str(exc) or type(exc).__name__
 
     def stop(self, timeout_s: float = 1.0) -> None:
         self._stop.set()
@@ -58,6 +82,8 @@ class RateLoop:
         return self._thread.is_alive()
 
     def _run(self) -> None:
+        self._set_scheduling()
+        self._started.set()
         deadline = self._clock() + self.period_s
         last_start: float | None = None
         while not self._stop.is_set():

@@ -1,0 +1,188 @@
+"""`make demo`: the whole stack in PyBullet, the shipped policy walking a scripted cmd_vel course.
+
+    python -m solo12_sim.bringup [--headless] [--duration S] [--course NAME] [--commands NAME]
+                                 [--policy DIR] [--out DIR]
+
+Starts sim_node, heightmap_node, classifier_node, policy_node and pd_bridge_node
+as separate processes from the colcon install (run it under scripts/with_ros.sh),
+each with its own log file, waits until they are up, stands the robot up,
+switches the bridge to walking, drives the cmd_vel script (`--commands`,
+default forward 0.4 m/s 15 s, turn, sideways, stop; scaled to --duration) on
+the sim's terrain course (`--course`, passed to sim_node), prints a live status
+line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C,
+writes the tracking plot and prints the summary as its last line:
+
+    distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
+
+ROS_DOMAIN_ID: the environment's if set, else stack_supervisor.DEFAULT_DOMAIN_ID.
+Exit code 0 after a run (whatever the figures), 1 when the stack failed to come up
+or a node died, 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
+from solo12_sim.run_metrics import RunRecord, summarise
+from solo12_sim.run_plot import write_tracking_plot
+from solo12_sim.stack_session import StackError, StackSession
+
+RECORD_PERIOD_S = 0.02  # 50 Hz samples for the plot and the metrics
+STATUS_PERIOD_S = 0.25
+
+
+class StatusLine:
+    """One line, rewritten in place on a terminal; plain lines (1 per second) into a pipe or file."""
+
+    def __init__(self, stream=sys.stdout) -> None:
+        self.stream = stream
+        self.tty = stream.isatty()
+        self._last_plain_s = -math.inf
+
+    def show(self, text: str, now_s: float) -> None:
+        if self.tty:
+            self.stream.write("\r" + text.ljust(118)[:118])
+            self.stream.flush()
+        elif now_s - self._last_plain_s >= 1.0:
+            self._last_plain_s = now_s
+            print(text, file=self.stream, flush=True)
+
+    def end(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def status_text(t_s: float, session: StackSession, cmd: tuple[float, float, float]) -> str:
+    c = session.require_client()
+    b = c.base
+    return (
+        f"t={t_s:5.1f}s pos=({b.x_m:+6.2f},{b.y_m:+6.2f}) "
+        f"vx {cmd[0]:+.2f}/{b.vx_mps:+.2f} vy {cmd[1]:+.2f}/{b.vy_mps:+.2f} "
+        f"yaw {cmd[2]:+.2f}/{b.yaw_rate_radps:+.2f} terrain={c.terrain_class or '?'} "
+        f"loop={c.target_rate_hz():5.1f}Hz bridge={c.bridge_state or '?'}"
+    )
+
+
+def drive_course(
+    session: StackSession, course: CmdVelCourse, record: RunRecord, status: StatusLine, window: list[float]
+) -> str:
+    """Send the course's commands and record samples; returns '' or why it stopped early.
+
+    window gets [start, end] (monotonic s) of the course, for the loop rate over it.
+    """
+    client = session.require_client()
+    start = time.monotonic()
+    window[:] = [start, start]
+    next_record = start
+    next_status = start
+    while True:
+        now = time.monotonic()
+        t = now - start
+        window[1] = now
+        if t >= course.duration_s:
+            return ""
+        session.check_alive()
+        cmd = course.command_at(t)
+        if now >= next_record:
+            client.send_cmd_vel(*cmd)
+            b = client.base
+            if math.isfinite(b.x_m):
+                record.add(
+                    t,
+                    b.x_m,
+                    b.y_m,
+                    client.height_above_ground_m(),
+                    b.roll_rad,
+                    b.pitch_rad,
+                    cmd,
+                    (b.vx_mps, b.vy_mps, b.yaw_rate_radps),
+                    client.terrain_class,
+                )
+            next_record += RECORD_PERIOD_S
+        if now >= next_status:
+            status.show(status_text(t, session, cmd), t)
+            next_status += STATUS_PERIOD_S
+        if client.bridge_state == "damping":
+            return f"bridge went to damping at t={t:.1f} s"
+        client.spin_for(max(0.0, min(next_record, next_status) - time.monotonic()))
+
+
+def targets_rate_hz(session: StackSession, window: list[float]) -> float:
+    """joint_targets received per second over the course (the policy loop as the bridge sees it)."""
+    if session.client is None or len(window) != 2 or window[1] - window[0] < 0.5:
+        return 0.0
+    start, end = window
+    count = sum(1 for t in session.client.watch.joint_target_times_s if start <= t <= end)
+    return count / (end - start)
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="solo12_sim.bringup", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--headless", action="store_true", help="no PyBullet GUI")
+    parser.add_argument("--duration", type=float, default=None, help="course length in s (default: nominal)")
+    parser.add_argument("--course", default="flat", help="terrain course of sim_node (default: flat)")
+    parser.add_argument(
+        "--commands", default="default", choices=sorted(COURSES), help="cmd_vel script (default: default)"
+    )
+    parser.add_argument(
+        "--policy", default=None, help="policy bundle dir (default: policy_node's shipped one)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="dir for logs and the plot (default: runs/demo/...)"
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    course = CmdVelCourse(args.commands, args.duration)
+    out = args.out or Path.cwd() / "runs" / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
+    sim_params = {"gui": not args.headless, "course": args.course}
+    session = StackSession(out / "logs", policy_dir=args.policy, sim_params=sim_params)
+    print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {out / 'logs'}", flush=True)
+    record = RunRecord()
+    status = StatusLine()
+    exit_code = 0
+    window: list[float] = []
+    try:
+        print(
+            "starting sim_node, heightmap_node, classifier_node, policy_node, pd_bridge_node ...", flush=True
+        )
+        session.start()
+        print("stack up; standing up", flush=True)
+        session.stand_up_and_walk()
+        print(f"walking: cmd_vel script {course.name!r}, {course.duration_s:.0f} s", flush=True)
+        stopped_early = drive_course(session, course, record, status, window)
+        status.end()
+        if stopped_early:
+            print(f"course ended early: {stopped_early}", flush=True)
+    except StackError as exc:
+        status.end()
+        print(f"bringup failed: {exc}", file=sys.stderr, flush=True)
+        exit_code = 1
+    except KeyboardInterrupt:
+        status.end()
+        print("interrupted: shutting the stack down", flush=True)
+        exit_code = 130
+    finally:
+        loop_hz = targets_rate_hz(session, window)
+        codes = session.stop()
+        print("nodes ended: " + ", ".join(f"{k} rc={v}" for k, v in codes.items()), flush=True)
+    if len(record) > 1:
+        plot = write_tracking_plot(
+            record, out / "tracking.png", title=f"SOLO12 {course.name} on {args.course}"
+        )
+        print(f"plot: {plot}", flush=True)
+    print(summarise(record, loop_hz).line(), flush=True)
+    return exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

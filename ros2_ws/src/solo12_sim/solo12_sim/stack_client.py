@@ -1,0 +1,190 @@
+"""The operator's side of the running stack over DDS: cmd_vel out, state in, bridge services.
+
+Used by `bringup`, `bench_loop` and the sim-in-the-loop tests, so all three
+drive and watch the stack the same way. It owns an rclpy context on the given
+domain (never the global one, so a test process can hold several), one node
+and a single-threaded executor that the caller spins through `spin_for` /
+`spin_until` between its own work.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Image, JointState
+from solo12_description import constants as C
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+BRIDGE_SERVICES = ("stand_up", "walk", "damp", "passive")
+_HEIGHT_MAP_CENTRE = (C.HEIGHT_MAP_SHAPE[0] // 2) * C.HEIGHT_MAP_SHAPE[1] + C.HEIGHT_MAP_SHAPE[1] // 2
+
+
+def roll_pitch_yaw(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
+    """ZYX Euler angles (rad) of a world <- base quaternion in x y z w order."""
+    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return roll, pitch, yaw
+
+
+@dataclass
+class BaseState:
+    """Latest odom: position (m) in odom, attitude (rad), twist in base_link (m/s, rad/s)."""
+
+    stamp_s: float = float("nan")  # monotonic receive time
+    x_m: float = float("nan")
+    y_m: float = float("nan")
+    z_m: float = float("nan")
+    roll_rad: float = float("nan")
+    pitch_rad: float = float("nan")
+    yaw_rad: float = float("nan")
+    vx_mps: float = float("nan")
+    vy_mps: float = float("nan")
+    yaw_rate_radps: float = float("nan")
+
+
+@dataclass
+class Watch:
+    """What the client saw since it started (or since `reset_counts`)."""
+
+    joint_target_times_s: list[float] = field(default_factory=list)
+    joint_commands_received: int = 0
+    non_finite_joint_commands: int = 0
+    non_finite_joint_targets: int = 0
+    bridge_states: list[tuple[float, str]] = field(default_factory=list)
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
+
+
+class StackClient:
+    def __init__(self, domain_id: int, name: str = "stack_client", watch_commands: bool = True) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.base = BaseState()
+        self.terrain_class = ""
+        self.bridge_state = ""
+        self.ground_height_m = float("nan")  # terrain height under the base, from the height map
+        self.watch = Watch()
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        node = self.node
+        self.cmd_vel_pub = node.create_publisher(Twist, "cmd_vel", 10)
+        node.create_subscription(Odometry, "odom", self._on_odom, qos_profile_sensor_data)
+        node.create_subscription(String, "terrain_type", self._on_terrain, 1)
+        node.create_subscription(String, "pd_bridge/state", self._on_bridge_state, latched)
+        node.create_subscription(JointState, "joint_targets", self._on_targets, 10)
+        node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
+        node.create_subscription(Image, "height_map", self._on_height_map, qos_profile_sensor_data)
+        if watch_commands:
+            node.create_subscription(JointTrajectory, "joint_commands", self._on_commands, 10)
+        self._bridge_clients = {s: node.create_client(Trigger, f"pd_bridge/{s}") for s in BRIDGE_SERVICES}
+        self._reset_client = node.create_client(Trigger, "sim/reset")
+
+    # --- callbacks -------------------------------------------------------------------------------
+    def _on_odom(self, msg: Odometry) -> None:
+        p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        roll, pitch, yaw = roll_pitch_yaw(q.x, q.y, q.z, q.w)
+        self.base = BaseState(
+            time.monotonic(), p.x, p.y, p.z, roll, pitch, yaw, t.linear.x, t.linear.y, t.angular.z
+        )
+
+    def _on_terrain(self, msg: String) -> None:
+        self.terrain_class = msg.data
+
+    def _on_bridge_state(self, msg: String) -> None:
+        self.bridge_state = msg.data
+        self.watch.bridge_states.append((time.monotonic(), msg.data))
+
+    def _on_targets(self, msg: JointState) -> None:
+        self.watch.joint_target_times_s.append(time.monotonic())
+        if not all(math.isfinite(v) for v in msg.position):
+            self.watch.non_finite_joint_targets += 1
+
+    def _on_commands(self, msg: JointTrajectory) -> None:
+        self.watch.joint_commands_received += 1
+        values = [v for p in msg.points for v in (*p.positions, *p.velocities, *p.effort)]
+        if not all(math.isfinite(v) for v in values):
+            self.watch.non_finite_joint_commands += 1
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.watch.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+
+    def _on_height_map(self, msg: Image) -> None:
+        if msg.encoding != "32FC1" or len(msg.data) != 4 * C.HEIGHT_MAP_SIZE:
+            return
+        self.ground_height_m = float(np.frombuffer(bytes(msg.data), dtype=np.float32)[_HEIGHT_MAP_CENTRE])
+
+    # --- spinning --------------------------------------------------------------------------------
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return
+            self.executor.spin_once(timeout_sec=min(left, 0.01))
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    # --- acting ----------------------------------------------------------------------------------
+    def send_cmd_vel(self, vx_mps: float, vy_mps: float = 0.0, yaw_rate_radps: float = 0.0) -> None:
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = float(vx_mps), float(vy_mps), float(yaw_rate_radps)
+        self.cmd_vel_pub.publish(msg)
+
+    def call(self, service: str, timeout_s: float = 5.0) -> tuple[bool, str]:
+        """Call pd_bridge/<service> or sim/reset ('reset'); (success, message), never raises."""
+        client = self._reset_client if service == "reset" else self._bridge_clients[service]
+        if not self.spin_until(client.service_is_ready, timeout_s):
+            return False, f"service {client.srv_name} not available after {timeout_s:.1f} s"
+        future = client.call_async(Trigger.Request())
+        if not self.spin_until(future.done, timeout_s):
+            return False, f"service {client.srv_name} did not answer within {timeout_s:.1f} s"
+        response = future.result()
+        return bool(response.success), str(response.message)
+
+    # --- reading ---------------------------------------------------------------------------------
+    def odom_age_s(self) -> float:
+        return time.monotonic() - self.base.stamp_s if math.isfinite(self.base.stamp_s) else float("inf")
+
+    def height_above_ground_m(self) -> float:
+        ground = self.ground_height_m if math.isfinite(self.ground_height_m) else 0.0
+        return self.base.z_m - ground
+
+    def target_rate_hz(self, window_s: float = 1.0) -> float:
+        """joint_targets messages per second over the last window_s."""
+        now = time.monotonic()
+        recent = [t for t in self.watch.joint_target_times_s[-400:] if now - t <= window_s]
+        return len(recent) / window_s
+
+    def policy_diagnostics(self) -> dict[str, str]:
+        for name, values in self.watch.diagnostics.items():
+            if "policy" in name:
+                return values
+        return {}
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,131 @@
+"""Bring the whole stack up to walking and down again: shared by bringup, bench_loop and the tests.
+
+`StackSession` = the process supervisor (five nodes from the colcon install,
+one log file each) + a `StackClient` on the same domain. `start()` waits until
+every node is up (odom, height map, terrain class, bridge state and policy
+targets all arriving), `stand_up_and_walk()` calls pd_bridge/stand_up, waits
+for `standing`, calls pd_bridge/walk and waits for `walking`. Failures raise
+`StackError` with a one-line reason naming the node and the tail of its log.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+from solo12_sim.stack_client import StackClient
+from solo12_sim.stack_supervisor import StackSupervisor, ros_environment, stack_nodes
+
+
+class StackError(RuntimeError):
+    """The stack did not come up or stopped working; str() says what and where."""
+
+
+class StackSession:
+    def __init__(
+        self,
+        log_dir: Path,
+        domain_id: int | None = None,
+        policy_dir: str | None = None,
+        sim_params: Mapping[str, object] | None = None,
+        policy_params: Mapping[str, object] | None = None,
+        bridge_params: Mapping[str, object] | None = None,
+        env: Mapping[str, str] | None = None,
+    ) -> None:
+        self.env = ros_environment(domain_id, base=env)
+        self.domain_id = int(self.env["ROS_DOMAIN_ID"])
+        self.supervisor = StackSupervisor(
+            stack_nodes(policy_dir, sim_params, policy_params, bridge_params), Path(log_dir), self.env
+        )
+        self.client: StackClient | None = None
+
+    # --- lifecycle -------------------------------------------------------------------------------
+    def start(self, timeout_s: float = 90.0) -> None:
+        """Start every node and wait until the stack publishes what walking needs."""
+        self.supervisor.start()
+        self.client = StackClient(self.domain_id, name="stack_operator")
+        checks = {
+            "odom": lambda c: c.odom_age_s() < 0.5,
+            "height_map": lambda c: math.isfinite(c.ground_height_m),
+            "terrain_type": lambda c: bool(c.terrain_class),
+            "pd_bridge/state": lambda c: bool(c.bridge_state),
+            "joint_targets": lambda c: c.target_rate_hz(0.5) > 20.0,
+        }
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.check_alive()
+            self.client.spin_for(0.1)
+            if all(check(self.client) for check in checks.values()):
+                return
+        missing = [name for name, check in checks.items() if not check(self.client)]
+        raise StackError(f"stack not up after {timeout_s:.0f} s: nothing on {', '.join(missing)}")
+
+    def stand_up_and_walk(self, standing_timeout_s: float = 10.0, attempts: int = 2) -> None:
+        """stand_up, wait for `standing`, walk, wait for `walking`.
+
+        A stand-up the bridge aborts to damping (a watchdog tripping on a loaded machine) is
+        retried from damping, as an operator would, up to `attempts` times in all; each abort
+        is printed with the bridge's reason.
+        """
+        client = self.require_client()
+        for attempt in range(1, attempts + 1):
+            self._request("stand_up")
+            client.spin_until(lambda: client.bridge_state in ("standing", "damping"), standing_timeout_s)
+            if client.bridge_state == "standing":
+                break
+            reason = self.last_bridge_fault()
+            if attempt == attempts or client.bridge_state != "damping":
+                raise StackError(f"bridge did not reach 'standing' (state {client.bridge_state!r}: {reason})")
+            print(f"stand-up aborted ({reason}); retrying", flush=True)
+        self._request("walk")
+        if not client.spin_until(lambda: client.bridge_state == "walking", 2.0):
+            raise StackError(f"bridge did not reach 'walking' (state {client.bridge_state!r})")
+
+    def last_bridge_fault(self) -> str:
+        """The bridge's last '-> damping' log line, or '' ."""
+        if "pd_bridge_node" not in self.supervisor.processes:
+            return ""
+        lines = [
+            line for line in self.supervisor["pd_bridge_node"].output().splitlines() if "-> damping" in line
+        ]
+        return lines[-1].split("]: ", 1)[-1] if lines else ""
+
+    def _request(self, service: str) -> None:
+        ok, message = self.require_client().call(service)
+        if not ok:
+            raise StackError(f"pd_bridge/{service} refused: {message}")
+
+    def check_alive(self) -> None:
+        """Raise StackError naming the first node that exited, with the end of its log."""
+        for label, process in self.supervisor.processes.items():
+            if not process.alive():
+                tail = self.supervisor.last_lines(label, 3).replace("\n", " | ")
+                raise StackError(f"{label} exited with code {process.returncode()}: {tail}")
+
+    def require_client(self) -> StackClient:
+        if self.client is None:
+            raise StackError("stack not started")
+        return self.client
+
+    def stop(self, sigint_timeout_s: float = 5.0) -> dict[str, int | None]:
+        """Zero command, close the client, end every node (SIGINT, then SIGKILL)."""
+        if self.client is not None:
+            try:
+                self.client.send_cmd_vel(0.0, 0.0, 0.0)
+            finally:
+                self.client.close()
+                self.client = None
+        return self.supervisor.stop_all(sigint_timeout_s)
+
+    def __enter__(self) -> StackSession:
+        try:
+            self.start()
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
