@@ -16,6 +16,8 @@ from mujoco import rollout
 from solo12_description import constants as C
 from solo12_description import mujoco_model
 
+from training.kinematics import rotate_world_to_base
+
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel (no activations in this model)
 CONTACT_BODIES = (C.BASE_LINK,) + C.THIGH_LINKS
 
@@ -29,6 +31,7 @@ class StepResult:
     base_lin_vel_local_mps: np.ndarray  # (N, 3)
     base_gyro_radps: np.ndarray  # (N, 3)
     joint_torque_nm: np.ndarray  # (N, 12) of the last substep
+    # Sensor readings below are those mj_step computed before its last integration (5 ms old).
     foot_pos_world_m: np.ndarray  # (N, 4, 3)
     foot_vel_world_mps: np.ndarray  # (N, 4, 3)
     foot_force_n: np.ndarray  # (N, 4) max over substeps
@@ -106,7 +109,6 @@ class MujocoRolloutBackend:
         self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
         self._env_models = [models[0]] * num_envs
         s = mujoco_model.sensor_slices(m)
-        self._sl = s
         self._foot_pos = [s[f + "_pos"] for f in C.FOOT_NAMES]
         self._foot_vel = [s[f + "_vel"] for f in C.FOOT_NAMES]
         self._foot_touch = np.array([s[f + "_touch"].start for f in C.FOOT_NAMES])
@@ -142,13 +144,17 @@ class MujocoRolloutBackend:
         )
         self.state[:] = self._out_state[:, -1]
         last = self._out_sensor[:, -1]
-        sl = self._sl
         contacts = self._out_sensor[:, :, self._contact].max(axis=1) > 0.5
+        qpos = self.state[:, self._qpos].copy()
+        qvel = self.state[:, self._qvel].copy()
+        # Base velocities from the state, not the sensors: mj_step evaluates sensors before it
+        # integrates, so sensordata lags the returned state by one physics step. The free joint's
+        # linear velocity is in the world frame, its angular velocity in the base frame.
         return StepResult(
-            qpos=self.state[:, self._qpos].copy(),
-            qvel=self.state[:, self._qvel].copy(),
-            base_lin_vel_local_mps=last[:, sl["base_linvel_local"]].copy(),
-            base_gyro_radps=last[:, sl["base_gyro"]].copy(),
+            qpos=qpos,
+            qvel=qvel,
+            base_lin_vel_local_mps=rotate_world_to_base(qpos[:, 3:7], qvel[:, :3]),
+            base_gyro_radps=qvel[:, 3:6].copy(),
             joint_torque_nm=last[:, self._torque],
             foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
             foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),

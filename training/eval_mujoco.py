@@ -1,0 +1,96 @@
+"""`make eval-mujoco POLICY=...`: a bundle on flat ground in MuJoCo, random Table V commands.
+
+The bundle goes through solo12_policy.bundle.load_bundle (the checks the policy node makes) and
+runs on the training env's physics and observation builder, without observation noise, pushes or
+friction randomisation. 10 episodes of 20 s run side by side; each gets a seeded random
+(vx, vy, yaw rate) command, a new one after 10 s. Tracking errors are the mean absolute error of
+body vx, vy (together) and yaw rate against the command, counted from 1 s after each command
+change until the episode ends or the robot falls. Last line:
+`falls=... lin_vel_err_mps=... yaw_err_radps=...`.
+"""
+
+import argparse
+import dataclasses
+
+import numpy as np
+import torch
+from solo12_policy.bundle import load_bundle
+
+from training.commands import CommandRanges
+from training.env import Solo12Env
+from training.randomisation import RandomisationConfig
+from training.tasks import get_task
+
+SETTLE_S = 1.0
+
+
+def evaluate(
+    policy_dir: str, episodes: int = 10, episode_s: float = 20.0, seed: int = 0, nthread: int = 2
+) -> dict[str, float]:
+    bundle = load_bundle(policy_dir)
+    terms = bundle.term_names  # a height-map policy sees the flat map of the flat terrain
+    base = get_task("flat").env
+    cfg = dataclasses.replace(
+        base,
+        num_envs=episodes,
+        episode_length_s=episode_s,
+        obs_terms=tuple(terms),
+        obs_noise=False,
+        randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
+        commands=CommandRanges(heading_mode_probability=0.0),
+        seed=seed,
+        nthread=nthread,
+    )
+    env = Solo12Env(cfg)
+    steps = env.max_episode_length
+    settle_steps = int(round(SETTLE_S / env.dt_s))
+    fallen = np.zeros(episodes, dtype=bool)
+    lin_err_sum = np.zeros(episodes)
+    yaw_err_sum = np.zeros(episodes)
+    counted = np.zeros(episodes)
+    since_change = np.zeros(episodes, dtype=np.int64)
+    last_cmd = env.commands.commands.copy()
+    obs = env.get_observations()["policy"].numpy()
+    for _ in range(steps):
+        action = bundle.act(obs)
+        cmd = env.commands.commands.copy()  # the command this step is judged against
+        obs_td, _, dones, extras = env.step(torch.from_numpy(action))
+        res = env.last_step
+        done = dones.numpy().astype(bool)
+        terminated = done & ~extras["time_outs"].numpy().astype(bool)
+        running = ~fallen & ~done
+        since_change = np.where(np.any(cmd != last_cmd, axis=1), 0, since_change + 1)
+        last_cmd = cmd
+        judge = running & (since_change >= settle_steps)
+        lin_err = np.mean(np.abs(cmd[:, :2] - res.base_lin_vel_local_mps[:, :2]), axis=1)
+        yaw_err = np.abs(cmd[:, 2] - res.base_gyro_radps[:, 2])
+        lin_err_sum += np.where(judge, lin_err, 0.0)
+        yaw_err_sum += np.where(judge, yaw_err, 0.0)
+        counted += judge
+        fallen |= terminated
+        obs = obs_td["policy"].numpy()
+    env.close()
+    n = np.maximum(counted.sum(), 1.0)
+    return {
+        "episodes": episodes,
+        "falls": int(fallen.sum()),
+        "lin_vel_err_mps": float(lin_err_sum.sum() / n),
+        "yaw_err_radps": float(yaw_err_sum.sum() / n),
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", default="policies/solo12_flat")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episode-s", type=float, default=20.0)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args()
+    r = evaluate(args.policy, args.episodes, args.episode_s, args.seed)
+    print(f"policy={args.policy} episodes={r['episodes']}")
+    lin, yaw = r["lin_vel_err_mps"], r["yaw_err_radps"]
+    print(f"falls={r['falls']} lin_vel_err_mps={lin:.3f} yaw_err_radps={yaw:.3f}")
+
+
+if __name__ == "__main__":
+    main()
