@@ -71,8 +71,14 @@ class StackSession:
         """
         client = self.require_client()
         for attempt in range(1, attempts + 1):
+            seen = len(client.watch.bridge_states)
             self._request("stand_up")
-            client.spin_until(lambda: client.bridge_state in ("standing", "damping"), standing_timeout_s)
+
+            def settled(seen: int = seen) -> bool:
+                # A state message after the request: the old 'damping' must not count.
+                return any(state in ("standing", "damping") for _, state in client.watch.bridge_states[seen:])
+
+            client.spin_until(settled, standing_timeout_s)
             if client.bridge_state == "standing":
                 break
             reason = self.last_bridge_fault()
