@@ -1,0 +1,65 @@
+"""The process supervisor: ros2-run lookup, parameters on the command line, environment, shutdown."""
+
+import pytest
+from solo12_sim.stack_supervisor import (
+    DEFAULT_DOMAIN_ID,
+    NodeSpec,
+    StackSupervisor,
+    executable_path,
+    node_command,
+    ros_environment,
+    stack_nodes,
+)
+
+pytestmark = pytest.mark.ros  # needs the colcon install (ament index) sourced
+
+
+def test_stack_nodes_in_start_order_with_the_policy_parameter():
+    specs = stack_nodes("/tmp/bundle", sim_params={"gui": False})
+    assert [s.executable for s in specs] == [
+        "sim_node",
+        "heightmap_node",
+        "classifier_node",
+        "policy_node",
+        "pd_bridge_node",
+    ]
+    assert specs[3].params == {"policy": "/tmp/bundle"} and specs[0].params == {"gui": False}
+    assert stack_nodes()[3].params == {}  # no --policy: the node's own default (the shipped bundle)
+
+
+def test_node_command_is_the_ros2_run_executable_with_ros_args():
+    cmd = node_command(NodeSpec("solo12_sim", "sim_node", {"gui": False, "course": "flat", "rate": 1.5}))
+    assert cmd[0] == str(executable_path("solo12_sim", "sim_node"))
+    assert cmd[0].endswith("lib/solo12_sim/sim_node")
+    assert cmd[1:] == ["--ros-args", "-p", "gui:=false", "-p", "course:=flat", "-p", "rate:=1.5"]
+    with pytest.raises(FileNotFoundError, match="not in the ament index"):
+        executable_path("no_such_package", "x")
+    with pytest.raises(FileNotFoundError, match="no executable"):
+        executable_path("solo12_sim", "no_such_node")
+
+
+def test_environment_domain_precedence():
+    assert ros_environment(None, base={})["ROS_DOMAIN_ID"] == str(DEFAULT_DOMAIN_ID)
+    assert ros_environment(None, base={"ROS_DOMAIN_ID": "7"})["ROS_DOMAIN_ID"] == "7"
+    env = ros_environment(12, base={"ROS_DOMAIN_ID": "7"})
+    assert env["ROS_DOMAIN_ID"] == "12" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert not 1 <= DEFAULT_DOMAIN_ID <= 100  # the tests' range (ros_harness)
+
+
+def test_nodes_end_on_sigint_and_a_failed_start_leaves_none(domain_id, tmp_path):
+    env = ros_environment(domain_id)
+    supervisor = StackSupervisor([NodeSpec("solo12_terrain_classifier", "heightmap_node")], tmp_path, env)
+    with supervisor:
+        process = supervisor["heightmap_node"]
+        assert process.alive() and supervisor.dead() == []
+        assert process.log_path == tmp_path / "heightmap_node.log"
+    assert process.returncode() is not None and process.returncode() != -9  # SIGINT sufficed
+    # A spec that can't start: the ones already started are ended before the error propagates.
+    broken = StackSupervisor(
+        [NodeSpec("solo12_terrain_classifier", "heightmap_node"), NodeSpec("solo12_sim", "no_such_node")],
+        tmp_path / "broken",
+        env,
+    )
+    with pytest.raises(FileNotFoundError):
+        broken.start()
+    assert all(p.returncode() is not None for p in broken.processes.values())
