@@ -162,11 +162,32 @@ def test_stale_joint_states_in_every_active_state_latch_damping(state_name):
 
 
 def test_stale_imu_latches_damping():
-    sm, t = standing_machine(), 1.5
-    sm.on_joint_state(t + 0.051, NAMES, C.NOMINAL_JOINT_POS, np.zeros(12))
-    sm.step(t + 0.051)  # imu last at 1.5 s: 51 ms > 50 ms
+    sm = standing_machine()  # imu last at 1.5 s
+    for t in (1.505, 1.51, 1.515, 1.52, 1.525, 1.53, 1.535, 1.54, 1.545, 1.549):
+        sm.on_joint_state(t, NAMES, C.NOMINAL_JOINT_POS, np.zeros(12))
+        sm.step(t)
+    assert sm.state is State.STANDING  # 49 ms
+    sm.on_joint_state(1.552, NAMES, C.NOMINAL_JOINT_POS, np.zeros(12))
+    sm.step(1.552)  # 52 ms > 50 ms
     assert sm.state is State.DAMPING
-    assert sm.last_fault.startswith("imu stale")
+    assert sm.last_fault == "imu stale (52 ms old > 50 ms)"
+
+
+def test_a_late_step_does_not_blame_inputs_that_may_wait_unread():
+    # The bridge itself slept 100 ms (step due at 1.505 s ran at 1.6 s): joint states sent
+    # meanwhile may sit in its queue, so this one check allows the 95 ms of oversleep.
+    sm = standing_machine()  # last step and sensors at 1.5 s
+    sm.step(1.6)
+    assert sm.state is State.STANDING
+    feed_sensors(sm, 1.601)  # the queued messages are read right after
+    sm.step(1.605)
+    assert sm.state is State.STANDING
+    # Had nothing come, the next on-time step catches it: one step later, never missed.
+    sm = standing_machine()
+    sm.step(1.6)
+    sm.step(1.605)
+    assert sm.state is State.DAMPING
+    assert sm.last_fault.startswith("joint_states stale (105 ms old > 20 ms)")
 
 
 @pytest.mark.parametrize("axis", [0, 1])
@@ -205,9 +226,12 @@ def test_bad_targets_are_rejected_never_forwarded_and_persisting_ones_latch_damp
         assert sm.state is State.WALKING
         np.testing.assert_allclose(cmd.q_ref, good)  # the last good target, not the bad one
     assert sm.rejected_counts["joint_targets"] == 4
-    # Only bad targets since 1.51 s: at 1.55 s the good one is 40 ms old (still walking); at 1.561 s stale.
-    feed_sensors(sm, 1.561)
-    sm.step(1.561)
+    # Only bad targets since 1.51 s: at 1.559 s the good one is 49 ms old (still walking); at 1.562 s stale.
+    feed_sensors(sm, 1.559)
+    sm.step(1.559)
+    assert sm.state is State.WALKING
+    feed_sensors(sm, 1.562)
+    sm.step(1.562)
     assert sm.state is State.DAMPING
     assert "last rejected joint_targets: position: expected 12 values, got 11" in sm.last_fault
 
@@ -263,7 +287,10 @@ def test_every_transition_has_a_reason_and_reaches_the_callback():
     sm.step(1.5)
     sm.on_targets(1.5, NAMES, C.NOMINAL_JOINT_POS)
     sm.request("walk", 1.5)
-    sm.step(2.0)  # everything 500 ms old: joint states first
+    t = 1.5
+    while sm.state is State.WALKING and t < 2.0:  # no more input: joint states go stale first
+        t = round(t + 0.005, 6)
+        sm.step(t)
     path = [(tr.source.value, tr.target.value) for tr in seen]
     assert path == [
         ("passive", "standing_up"),
@@ -272,7 +299,7 @@ def test_every_transition_has_a_reason_and_reaches_the_callback():
         ("walking", "damping"),
     ]
     assert [tr.reason for tr in seen][:3] == ["stand_up requested", "stand-up complete", "walk requested"]
-    assert seen[-1].reason.startswith("joint_states stale (500 ms old")
+    assert seen[-1].reason == "joint_states stale (25 ms old > 20 ms)"
     assert list(sm.transitions) == seen
 
 

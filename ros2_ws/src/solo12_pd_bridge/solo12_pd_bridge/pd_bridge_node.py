@@ -44,14 +44,15 @@ class PdBridgeNode(Node):
         super().__init__("pd_bridge")
         defaults = SafetyConfig()
         rate_hz = self._param("rate_hz", 200.0, "joint_commands publish rate of the timer (Hz)")
+        if not rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
         config = SafetyConfig(
+            step_period_s=1.0 / rate_hz,
             **{
                 field: self._param(field, getattr(defaults, field), description)
                 for field, description in SAFETY_PARAMETERS.items()
-            }
+            },
         )
-        if not rate_hz > 0.0:
-            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
         self._auto_stand_up = self._param("auto_stand_up", False, "stand up once joint states and imu arrive")
         self._auto_walk = self._param("auto_walk", False, "walk whenever standing and fresh targets arrive")
         self._safety = SafetyStateMachine(config, on_transition=self._on_transition)

@@ -26,6 +26,11 @@ stored, so it is never forwarded; if only bad messages keep coming, the input's 
 fires and the damping reason names the last rejection. Every transition carries a reason and
 goes to `on_transition` and `transitions`.
 
+A watchdog only counts time the watcher was awake: when `step` itself comes late (more than
+step_period_s after the previous step, e.g. the process was descheduled on a loaded machine),
+the lateness is added to the timeouts for that one check, because inputs that arrived meanwhile
+may still be queued unread. A dead input is then caught one step later, never missed.
+
 All times are seconds on one monotonic clock chosen by the caller (tests pass their own).
 """
 
@@ -69,6 +74,7 @@ class SafetyConfig:
     walk_kp: float = C.KP_NM_PER_RAD
     walk_kd: float = C.KD_NM_S_PER_RAD
     safety_kd: float = C.SAFETY_KD_NM_S_PER_RAD
+    step_period_s: float = 0.005  # how often step() is meant to run (the bridge's 200 Hz timer)
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -120,6 +126,7 @@ class SafetyStateMachine:
         # Stand-up interpolation: start pose and time.
         self._standup_from: np.ndarray = C.NOMINAL_JOINT_POS.copy()
         self._standup_start_s = 0.0
+        self._previous_step_s: float | None = None
 
     @property
     def state(self) -> State:
@@ -216,8 +223,11 @@ class SafetyStateMachine:
 
     def step(self, now_s: float) -> JointCommand:
         """Run the watchdogs and return the command for the joints now."""
+        # Time this step overslept: inputs that came meanwhile may still wait unread in a queue.
+        previous_s, self._previous_step_s = self._previous_step_s, now_s
+        late_s = 0.0 if previous_s is None else max(0.0, now_s - previous_s - self.config.step_period_s)
         if self._state in ACTIVE_STATES:
-            fault = self._fault(now_s)
+            fault = self._fault(now_s, late_s)
             if fault is not None:
                 self.last_fault = fault
                 self._enter(State.DAMPING, now_s, fault)
@@ -245,29 +255,29 @@ class SafetyStateMachine:
             return JointCommand.position(C.NOMINAL_JOINT_POS, cfg.standup_kp, cfg.standup_kd)
         return JointCommand.position(self._q_target, cfg.walk_kp, cfg.walk_kd)
 
-    def _fault(self, now_s: float) -> str | None:
-        problem = self._sensor_problem(now_s)
+    def _fault(self, now_s: float, late_s: float) -> str | None:
+        problem = self._sensor_problem(now_s, late_s)
         if problem is not None:
             return problem
         if self._state is State.WALKING:
             age = self._age_s(self._target_time_s, now_s)
-            if age > self.config.target_timeout_s:
+            if age > self.config.target_timeout_s + late_s:
                 limit_ms = 1000 * self.config.target_timeout_s
                 return self._with_rejection(
                     f"joint_targets stale ({_describe_age(age)} > {limit_ms:.0f} ms)", "joint_targets"
                 )
         return None
 
-    def _sensor_problem(self, now_s: float) -> str | None:
+    def _sensor_problem(self, now_s: float, late_s: float = 0.0) -> str | None:
         cfg = self.config
         age = self._age_s(self._joint_state_time_s, now_s)
-        if age > cfg.joint_state_timeout_s:
+        if age > cfg.joint_state_timeout_s + late_s:
             limit_ms = 1000 * cfg.joint_state_timeout_s
             return self._with_rejection(
                 f"joint_states stale ({_describe_age(age)} > {limit_ms:.0f} ms)", "joint_states"
             )
         age = self._age_s(self._imu_time_s, now_s)
-        if age > cfg.imu_timeout_s:
+        if age > cfg.imu_timeout_s + late_s:
             return self._with_rejection(
                 f"imu stale ({_describe_age(age)} > {1000 * cfg.imu_timeout_s:.0f} ms)", "imu"
             )
