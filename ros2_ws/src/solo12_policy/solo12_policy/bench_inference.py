@@ -74,13 +74,16 @@ def realistic_observations(term_names: tuple[str, ...], count: int, seed: int = 
 
 
 def time_calls(
-    call: Callable[[np.ndarray], object], observations: np.ndarray, calls: int, warmup: int
+    call: Callable[[np.ndarray], object],
+    observations: np.ndarray,
+    calls: int,
+    warmup: int,
+    clock: Callable[[], int] = time.perf_counter_ns,
 ) -> np.ndarray:
-    """Per-call wall time (us) of `call`, cycling through `observations`."""
+    """Per-call time (us) of `call` on `clock` (wall by default), cycling through `observations`."""
     count = len(observations)
     for i in range(warmup):
         call(observations[i % count])
-    clock = time.perf_counter_ns
     durations_ns = np.empty(calls, dtype=np.int64)
     for i in range(calls):
         obs = observations[i % count]
@@ -202,8 +205,16 @@ def main(argv: list[str] | None = None) -> int:
             print_summary(name, summary(time_calls(call, timed, min(args.calls, 5000), args.warmup)))
     stats = summary(time_calls(bundle.act, timed, args.calls, args.warmup))
     print_summary("PolicyBundle.act (fast)", stats)
+    # On a shared 2-core machine wall time includes waits for the CPU; the thread's own CPU
+    # time (syscall clock, ~0.5 us of its own) shows what the call costs when it does run.
+    cpu = summary(time_calls(bundle.act, timed, args.calls, args.warmup, time.thread_time_ns))
+    print_summary("  same, thread CPU time", cpu)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"load average (1 min) {load:.2f} on {os.cpu_count()} CPUs")
     print(
         f"policy={label} backend=numpy_float32_gemv calls={args.calls} max_abs_err={error:.1e} "
+        f"load_avg={load:.2f} inference_cpu_us_median={cpu['median']:.1f} "
+        f"inference_cpu_us_p99={cpu['p99']:.1f} "
         f"inference_us_mean={stats['mean']:.1f} inference_us_max={stats['max']:.1f} "
         f"inference_us_median={stats['median']:.1f} inference_us_p99={stats['p99']:.1f}"
     )
