@@ -82,6 +82,7 @@ def test_publishes_targets_with_the_joint_state_stamp(domain_id, probe, random_b
         assert (msg.header.stamp.sec, msg.header.stamp.nanosec) in set(robot.sent_stamps)
         # Targets stay within nominal +- 0.3 rad x |action| (random weights: |action| well below 10).
         assert np.all(np.abs(np.array(msg.position) - C.NOMINAL_JOINT_POS) < 3.0)
+        assert node.stop() == 0, node.output()  # SIGINT while publishing: a clean exit
 
 
 @pytest.mark.parametrize(

@@ -182,6 +182,8 @@ class PolicyNode(Node):
 
     # --- the 100 Hz tick (loop thread) -----------------------------------------------------------
     def _tick(self, now_s: float) -> None:
+        if not self.context.ok():  # shutting down (SIGINT): the publishers are going away
+            return
         result = self.runtime.step(now_s)
         if result.q_target_rad is None:
             self.withheld += 1
@@ -205,7 +207,12 @@ class PolicyNode(Node):
         msg.header.stamp = result.joint_stamp
         msg.name = list(C.JOINT_NAMES)
         msg.position = result.q_target_rad.tolist()
-        self.targets_pub.publish(msg)
+        try:
+            self.targets_pub.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            return  # the context ended between the check in _tick and here: a clean shutdown
         self.published += 1
 
     # --- diagnostics (executor thread, 1 Hz) -----------------------------------------------------
