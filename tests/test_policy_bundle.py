@@ -78,6 +78,7 @@ def test_hand_computed_action():
 def test_round_trip_keeps_weights_and_describes_the_robot(tmp_path):
     extra = {"task": "flat", "commit": "abc123", "config": {"num_envs": 4096}, "iterations": 1500}
     directory = small_bundle(tmp_path, metadata_extra=extra)
+    assert sorted(p.name for p in directory.iterdir()) == [METADATA_FILE, WEIGHTS_FILE]
     bundle = load_bundle(directory)
     for (w, b), (w_saved, b_saved) in zip(bundle.layers, random_layers([48, 16, 8, 12]), strict=True):
         np.testing.assert_array_equal(w, w_saved.astype(np.float32))
@@ -247,3 +248,11 @@ def test_bench_checks_exactness_and_ends_with_the_summary_line(tmp_path, capsys)
     assert list(values)[-2:] == ["inference_us_median", "inference_us_p99"]
     assert float(values["max_abs_err"]) <= 1e-5 and values["policy"] == "random"
     assert float(values["inference_us_median"]) > 0.0
+
+
+def test_save_refuses_before_writing_anything(tmp_path):
+    with pytest.raises(BundleError, match="unknown activation 'gelu'"):
+        save_bundle(tmp_path / "a", random_layers([48, 12]), "gelu", term_names=BASELINE)
+    with pytest.raises(BundleError, match="unknown observation term"):
+        save_bundle(tmp_path / "b", random_layers([48, 12]), "elu", term_names=("foot_contacts",))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

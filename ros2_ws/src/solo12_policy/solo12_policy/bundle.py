@@ -22,6 +22,7 @@ the robot constants) and raises BundleError with one line saying what differs.
 import hashlib
 import io
 import json
+import os
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -122,7 +123,12 @@ def save_bundle(
     """
     directory = Path(directory)
     term_names = tuple(term_names)
-    spec_size = obs_spec.obs_size(term_names)  # ValueError for unknown terms
+    try:
+        spec_size = obs_spec.obs_size(term_names)
+    except ValueError as error:
+        raise BundleError(str(error)) from None
+    if activation not in ACTIVATIONS:
+        raise BundleError(f"unknown activation {activation!r}; supported: {list(ACTIVATIONS)}")
     arrays: dict[str, np.ndarray] = {}
     for i, (weight, bias) in enumerate(layers):
         arrays[f"W{i}"] = np.ascontiguousarray(weight, dtype=np.float32)
@@ -172,8 +178,15 @@ def save_bundle(
         "weights_sha256": _sha256(weights_bytes),
     }
     directory.mkdir(parents=True, exist_ok=True)
-    (directory / WEIGHTS_FILE).write_bytes(weights_bytes)
-    (directory / METADATA_FILE).write_text(json.dumps(metadata, indent=2) + "\n")
+    # Whole files or none: a reader never sees a half-written file (at worst a new policy.npz
+    # with the old metadata, which the checksum refuses).
+    for name, content in (
+        (WEIGHTS_FILE, weights_bytes),
+        (METADATA_FILE, json.dumps(metadata, indent=2) + "\n"),
+    ):
+        partial = directory / (name + ".partial")
+        partial.write_bytes(content if isinstance(content, bytes) else content.encode())
+        os.replace(partial, directory / name)
     load_bundle(directory)
     return directory
 
