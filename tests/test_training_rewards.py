@@ -33,6 +33,7 @@ def make_state(**kw) -> T.RewardState:
         foot_contact=np.zeros((1, 4), dtype=bool),
         thigh_contact=np.zeros((1, 4), dtype=bool),
         terminated=np.zeros(1, dtype=bool),
+        touchdown_air_time_s=np.zeros((1, 4)),
     )
     fields.update(kw)
     return T.RewardState(**fields)
@@ -110,6 +111,14 @@ def test_contact_and_termination_terms():
     assert T.cost_termination(s)[0] == 1.0
 
 
+def test_feet_air_time_capped_and_gated_by_command():
+    air = np.array([[0.1, 0.4, 0.0, 0.0]])  # foot 0 swung 0.1 s, foot 1 0.4 s (capped at 0.25)
+    moving = make_state(touchdown_air_time_s=air, commands=np.array([[0.5, 0.0, 0.0]]))
+    assert T.reward_feet_air_time(moving)[0] == pytest.approx(0.35)
+    standing = make_state(touchdown_air_time_s=air, commands=np.array([[0.05, 0.0, 0.3]]))
+    assert T.reward_feet_air_time(standing)[0] == 0.0
+
+
 def test_every_term_is_non_negative_on_random_states():
     rng = np.random.default_rng(0)
     n = 64
@@ -131,6 +140,7 @@ def test_every_term_is_non_negative_on_random_states():
         foot_contact=rng.random((n, 4)) < 0.5,
         thigh_contact=rng.random((n, 4)) < 0.5,
         terminated=rng.random(n) < 0.5,
+        touchdown_air_time_s=rng.uniform(0, 0.5, (n, 4)),
     )
     for name, fn in T.REWARD_TERMS.items():
         value = fn(s)

@@ -71,6 +71,7 @@ class Solo12Env(VecEnv):
         self.last_q_target = self.q_target.copy()
         self.last_last_q_target = self.q_target.copy()
         self.last_foot_contact = np.zeros((n, 4), dtype=bool)
+        self.feet_air_time_s = np.zeros((n, 4))
         self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
         self.last_step: StepResult | None = None
         self.extras: dict = {}
@@ -107,6 +108,13 @@ class Solo12Env(VecEnv):
         done = terminated | time_out
 
         foot_contact = res.foot_force_n > FOOT_CONTACT_FORCE_N
+        # Air time, once per step here (never inside a reward term): a foot's swing time is
+        # reported on the step it touches down, then reset.
+        filtered_contact = foot_contact | self.last_foot_contact
+        self.feet_air_time_s += self.dt_s
+        touchdown = filtered_contact & (self.feet_air_time_s > self.dt_s)
+        touchdown_air_time = np.where(touchdown, self.feet_air_time_s, 0.0)
+        self.feet_air_time_s[filtered_contact] = 0.0
         terrain_z = self.terrain.height_at(res.qpos[:, :2])
         foot_ground = self.terrain.height_at(res.foot_pos_world_m[:, :, :2].reshape(-1, 2)).reshape(-1, 4)
         state = RewardState(
@@ -124,9 +132,10 @@ class Solo12Env(VecEnv):
             last_last_q_target_rad=self.last_last_q_target,
             foot_height_m=res.foot_pos_world_m[:, :, 2] - C.FOOT_RADIUS_M - foot_ground,
             foot_vel_xy_world_mps=res.foot_vel_world_mps[:, :, :2],
-            foot_contact=foot_contact | self.last_foot_contact,
+            foot_contact=filtered_contact,
             thigh_contact=res.thigh_contact,
             terminated=terminated,
+            touchdown_air_time_s=touchdown_air_time,
         )
         self.last_foot_contact = foot_contact
         heights = self._heights(res) if (self.uses_heights or self.cfg.adaptive_rewards) else None
@@ -190,6 +199,7 @@ class Solo12Env(VecEnv):
         self.last_q_target[env_ids] = C.NOMINAL_JOINT_POS
         self.last_last_q_target[env_ids] = C.NOMINAL_JOINT_POS
         self.last_foot_contact[env_ids] = False
+        self.feet_air_time_s[env_ids] = 0.0
         self._resample_commands(env_ids)
         if self.last_step is not None:
             # Observations after a reset show the spawn state, not the fall that ended the episode.

@@ -44,6 +44,7 @@ class RewardState:
     foot_contact: np.ndarray  # (N, 4) bool, filtered (this or last step)
     thigh_contact: np.ndarray  # (N, 4) bool
     terminated: np.ndarray  # (N,) bool, ended by a fall (not by a time-out)
+    touchdown_air_time_s: np.ndarray  # (N, 4) swing time of feet that touched down this step, else 0
 
 
 def reward_tracking_lin_vel(s: RewardState) -> np.ndarray:
@@ -150,6 +151,21 @@ def reward_lin_vel_x_in_tunnel_bridge(s: RewardState) -> np.ndarray:
     return np.square(s.base_lin_vel_mps[:, 0])
 
 
+FEET_AIR_TIME_TARGET_S = 0.25  # swing time rewarded per touchdown, at most (SOLO12 steps ~2 Hz)
+MOVING_COMMAND_MPS = 0.1
+
+
+def reward_feet_air_time(s: RewardState) -> np.ndarray:
+    """Swing time (capped) of each touchdown while a planar motion is commanded (legged_gym idea).
+
+    Not in the paper code's set: it makes stepping emerge within a few hundred CPU iterations.
+    Capped rather than shifted by the target so the term stays >= 0.
+    """
+    moving = np.linalg.norm(s.commands[:, :2], axis=1) > MOVING_COMMAND_MPS
+    per_foot = np.minimum(s.touchdown_air_time_s, FEET_AIR_TIME_TARGET_S)
+    return np.sum(per_foot, axis=1) * moving
+
+
 TermFn = Callable[[RewardState], np.ndarray]
 
 REWARD_TERMS: dict[str, TermFn] = {
@@ -176,5 +192,6 @@ REWARD_TERMS: dict[str, TermFn] = {
         cost_torque_limits,
         cost_torques,
         reward_lin_vel_x_in_tunnel_bridge,
+        reward_feet_air_time,
     )
 }

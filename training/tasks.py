@@ -87,6 +87,9 @@ def _ppo_cpu(actor_dims: list[int], critic_dims: list[int], epochs: int, minibat
 # 2 cores, more than the collection. Smaller nets and fewer passes keep learning time below the
 # collection time (figures in the report of `make bench-train`).
 PPO_CPU = _ppo_cpu([128, 128, 64], [128, 128, 64], epochs=4, minibatches=4)
+# Half the paper's entropy bonus: with 1024 envs the first flat run's action std grew 1.0 -> 1.3
+# in 50 iterations while the linear tracking did not improve.
+PPO_CPU["algorithm"]["entropy_coef"] = 0.005
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,9 @@ class TaskConfig:
     ppo: dict = field(default_factory=lambda: PPO_CPU)
     iterations: int = 1500
     description: str = ""
+
+
+AIR_TIME_ON = (("reward_feet_air_time", 2.0),)
 
 
 def _task(name: str, iterations: int, description: str, ppo: dict = PPO_CPU, **env_kw) -> TaskConfig:
@@ -109,14 +115,16 @@ TASKS: dict[str, TaskConfig] = {
         "flat",
         300,
         "Flat ground, no height map (48 obs). Penalty curriculum shortened for the CPU budget: "
-        "penalties x 0 before iteration 30, full by 230.",
+        "penalties x 0 before iteration 30, full by 230; feet air-time reward on.",
         penalty_curriculum=PenaltyCurriculum(start_iteration=30, ramp_iterations=200),
+        reward_overrides=AIR_TIME_ON,
     ),
     "rough": _task(
         "rough",
         3000,
         "Terrain matrix with curriculum, height map, default reward table everywhere.",
         obs_terms=FULL_TERMS,
+        reward_overrides=AIR_TIME_ON,
         terrain="matrix",
         penalty_curriculum=PenaltyCurriculum(start_iteration=100, ramp_iterations=1500),
     ),
