@@ -10,7 +10,8 @@ setup(
     packages=find_packages(exclude=["test"]),
     # Evaluation courses ship inside the module (courses.py reads them next to itself)
     # and under share/ for tools that look there.
-    package_data={PACKAGE: ["courses/*.yaml"]},
+    # The learned classifier's weights ship inside the module too (learned_classifier.py).
+    package_data={PACKAGE: ["courses/*.yaml", "weights/*.npz"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
@@ -25,7 +26,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
-
+            "heightmap_node = solo12_terrain_classifier.heightmap_node:main",
+            "classifier_node = solo12_terrain_classifier.classifier_node:main",
         ],
     },
 )

@@ -1,0 +1,177 @@
+"""The paper's terrain rule, vectorised over N height maps, plus the classes the reward tables need.
+
+Trench and bridge follow the paper (Fig. 4): compare the mean heights of the
+two longitudinal side stripes (|y| >= 0.2 m) with the middle stripe
+(|y| <= 0.15 m). Trench when *both* sides stand well above the middle, bridge
+when the middle stands well above *both* sides; the paper code's thresholds
+work out to about 0.12 m and 0.3 m on mean heights. Requiring both sides (not
+their average) keeps a single wall or a step seen side-on from reading as a
+trench. The stripes are averaged over the rows near the base
+(|x| <= x_window_m), so the label flips as the base, not the map's front edge,
+enters the corridor.
+
+The other classes come from a plane fit z = a + b x + c y of the whole map:
+- stairs: the height changes in discrete jumps (most neighbour differences of
+  the map are ~0, several are large), the jumps mostly share one sign (a
+  flight goes one way) and there are several per metre (steps, not the edge
+  of one box);
+- rough: the residual of the plane fit is large, or the map has jumps that
+  are not a staircase (boxes, stepping stones);
+- slope: a significant plane gradient with a small residual;
+- flat: everything else.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
+
+from solo12_terrain_classifier.classes import BRIDGE, FLAT, ROUGH, SLOPE, STAIRS, TRENCH
+from solo12_terrain_classifier.classifier import check_height_maps
+
+GRID_STEP_M = float(HEIGHT_MAP_X_M[1] - HEIGHT_MAP_X_M[0])  # 0.05 m
+
+
+@dataclass(frozen=True)
+class RuleThresholds:
+    """Thresholds of the rule (m unless named otherwise); tuned on generated maps."""
+
+    side_min_abs_y_m: float = 0.2  # side stripes |y| >= this (paper)
+    middle_max_abs_y_m: float = 0.15  # middle stripe |y| <= this (paper)
+    x_window_m: float = 0.4  # stripes averaged over rows |x| <= this
+    trench_wall_m: float = 0.12  # min(side means) - middle mean above this -> trench
+    bridge_drop_m: float = 0.3  # middle mean - max(side means) above this -> bridge
+    slope_min_gradient: float = 0.06  # |grad z| of the plane fit (m/m, ~3.4 deg) for a slope
+    smooth_residual_rms_m: float = 0.012  # plane-fit residual RMS below this: smooth surface
+    jump_m: float = 0.025  # a neighbour difference above this is a jump (step edge)
+    flat_step_m: float = 0.006  # a neighbour difference below this is "no change" (a tread)
+    stairs_min_tread_fraction: float = 0.6  # share of neighbour differences that are treads
+    stairs_min_monotony: float = 0.8  # net rise / total variation along the flight's axis
+    stairs_min_jumps_per_m: float = 1.5  # step edges crossed per metre along that axis
+    rough_residual_rms_m: float = 0.02  # residual RMS above this -> rough (if not stairs)
+
+
+class RuleClassifier:
+    """Hand-written classifier; see the module docstring for the rule."""
+
+    kind = "rule"
+
+    def __init__(self, thresholds: RuleThresholds | None = None) -> None:
+        self.thresholds = thresholds if thresholds is not None else RuleThresholds()
+        t = self.thresholds
+        rows = np.flatnonzero(np.abs(HEIGHT_MAP_X_M) <= t.x_window_m + 1e-9)
+        self._rows = slice(int(rows[0]), int(rows[-1]) + 1)  # the window's rows, contiguous
+        x, y = HEIGHT_MAP_X_M[self._rows], HEIGHT_MAP_Y_M
+        self._window_shape = (len(x), len(y))
+        ones = np.ones((len(x), 1), dtype=bool)
+        stripes = {
+            "left": ones & (y >= t.side_min_abs_y_m - 1e-9)[None, :],
+            "right": ones & (y <= -t.side_min_abs_y_m + 1e-9)[None, :],
+            "middle": ones & (np.abs(y) <= t.middle_max_abs_y_m + 1e-9)[None, :],
+        }
+        # Every linear feature in one (cells, 8) matrix, so one matmul gives them all:
+        # the three stripe means, the plane gradient (b, c) of z = a + b x + c y, and the
+        # coordinates of the map in an orthonormal basis of that plane space (for the
+        # residual energy |z|^2 - |Q^T z|^2 without forming the residual).
+        xx, yy = np.meshgrid(x, y, indexing="ij")
+        design = np.stack([np.ones(xx.size), xx.ravel(), yy.ravel()], axis=1)  # (cells, 3)
+        plane_pinv = np.linalg.pinv(design)  # (3, cells)
+        basis, _ = np.linalg.qr(design)  # (cells, 3), orthonormal columns
+        columns = [mask.ravel() / mask.sum() for mask in stripes.values()]
+        columns += [plane_pinv[1], plane_pinv[2], basis[:, 0], basis[:, 1], basis[:, 2]]
+        self._linear = np.stack(columns, axis=1).astype(np.float32)  # (cells, 8)
+        self._center_row = HEIGHT_MAP_SHAPE[0] // 2
+        self._center_col = HEIGHT_MAP_SHAPE[1] // 2
+
+    def features(self, height_maps_m: np.ndarray) -> dict[str, np.ndarray]:
+        """The quantities the rule thresholds, one value per map (for tuning and tests)."""
+        maps = check_height_maps(height_maps_m)
+        t = self.thresholds
+        n_maps = maps.shape[0]
+        grid = maps.reshape(n_maps, *HEIGHT_MAP_SHAPE)
+        center = grid[:, self._center_row, self._center_col]
+        # The window's heights relative to the centre cell, in float32: the class does not depend
+        # on absolute z, and without the offset |z|^2 - |Q^T z|^2 would cancel badly in float32.
+        window = np.subtract(grid[:, self._rows, :], center[:, None, None], dtype=np.float32)
+        rel = window.reshape(n_maps, -1)
+        lin = rel @ self._linear  # (N, 8)
+        left, right, middle = lin[:, 0], lin[:, 1], lin[:, 2]
+        gradient = np.hypot(lin[:, 3], lin[:, 4])
+        energy = np.einsum("ij,ij->i", rel, rel)
+        residual_energy = np.maximum(energy - np.einsum("ij,ij->i", lin[:, 5:], lin[:, 5:]), 0.0)
+        residual_rms = np.sqrt(residual_energy / rel.shape[1])
+
+        features = {
+            "side_minus_middle_m": np.minimum(left, right) - middle,
+            "middle_minus_side_m": middle - np.maximum(left, right),
+            "gradient": gradient,
+            "residual_rms_m": residual_rms,
+            "tread_fraction": np.zeros(n_maps, np.float32),
+            "jumps_per_m": np.zeros(n_maps, np.float32),
+            "monotony": np.zeros(n_maps, np.float32),
+        }
+        # Step statistics cost most; a smooth map (a plane to within smooth_residual_rms_m)
+        # has no steps and trench/bridge win before stairs, so only the others get them.
+        trench_or_bridge = (features["side_minus_middle_m"] > t.trench_wall_m) | (
+            features["middle_minus_side_m"] > t.bridge_drop_m
+        )
+        uneven = np.flatnonzero((residual_rms > t.smooth_residual_rms_m) & ~trench_or_bridge)
+        if uneven.size:
+            step = self._step_features(window[uneven])
+            for key, value in step.items():
+                features[key][uneven] = value
+        return features
+
+    def _step_features(self, grid: np.ndarray) -> dict[str, np.ndarray]:
+        """Tread fraction, step edges per metre and monotony of the flight, for (M, rows, 21) windows."""
+        t = self.thresholds
+        dx = grid[:, 1:, :] - grid[:, :-1, :]  # (M, rows - 1, 21), along x
+        dy = grid[:, :, 1:] - grid[:, :, :-1]  # (M, rows, 20), along y
+        abs_dx, abs_dy = np.abs(dx), np.abs(dy)
+        n_diffs = dx[0].size + dy[0].size
+        tread_fraction = (
+            np.count_nonzero(abs_dx < t.flat_step_m, axis=(1, 2))
+            + np.count_nonzero(abs_dy < t.flat_step_m, axis=(1, 2))
+        ) / n_diffs
+        is_jump_x, is_jump_y = abs_dx > t.jump_m, abs_dy > t.jump_m
+        # Edges crossed per metre along each axis, averaged over the grid lines on that axis.
+        jumps_per_m_x = np.count_nonzero(is_jump_x, axis=(1, 2)) / (dx.shape[2] * GRID_STEP_M * dx.shape[1])
+        jumps_per_m_y = np.count_nonzero(is_jump_y, axis=(1, 2)) / (dy.shape[1] * GRID_STEP_M * dy.shape[2])
+        # A flight goes one way: along each grid line the net rise equals the total variation.
+        # (Smaller differences add to the variation too, so rough ground scores low.)
+        net_x = np.abs(grid[:, -1, :] - grid[:, 0, :]).sum(axis=1)
+        net_y = np.abs(grid[:, :, -1] - grid[:, :, 0]).sum(axis=1)
+        monotony_x = net_x / np.maximum(abs_dx.sum(axis=(1, 2)), 1e-9)
+        monotony_y = net_y / np.maximum(abs_dy.sum(axis=(1, 2)), 1e-9)
+        along_x = jumps_per_m_x >= jumps_per_m_y  # the flight's axis has more edges per metre
+        return {
+            "tread_fraction": tread_fraction,
+            "jumps_per_m": np.where(along_x, jumps_per_m_x, jumps_per_m_y),
+            "monotony": np.where(along_x, monotony_x, monotony_y),
+        }
+
+    def classify_features(self, f: dict[str, np.ndarray]) -> np.ndarray:
+        """Class ids from `features`; the first matching rule wins (trench, bridge, stairs, rough, slope)."""
+        t = self.thresholds
+        trench = f["side_minus_middle_m"] > t.trench_wall_m
+        bridge = f["middle_minus_side_m"] > t.bridge_drop_m
+        stairs = (
+            (f["tread_fraction"] >= t.stairs_min_tread_fraction)
+            & (f["monotony"] >= t.stairs_min_monotony)
+            & (f["jumps_per_m"] >= t.stairs_min_jumps_per_m)
+        )
+        has_jumps = f["jumps_per_m"] > 0.0
+        rough = (f["residual_rms_m"] > t.rough_residual_rms_m) | (
+            has_jumps & (f["residual_rms_m"] > t.smooth_residual_rms_m)
+        )
+        slope = (f["gradient"] >= t.slope_min_gradient) & (f["residual_rms_m"] <= t.rough_residual_rms_m)
+        return np.select(
+            [trench, bridge, stairs, rough, slope],
+            [TRENCH, BRIDGE, STAIRS, ROUGH, SLOPE],
+            default=FLAT,
+        ).astype(np.int64)
+
+    def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
+        return self.classify_features(self.features(height_maps_m))
