@@ -64,3 +64,23 @@ def test_rate_loop_reports_a_failing_step_and_stops():
     loop._thread.join(timeout=2.0)
     assert not loop.is_running()
     assert isinstance(loop.error, RuntimeError)
+
+
+def test_phase_lock_shifts_deadlines_by_a_clamped_fraction():
+    clock = {"t": 0.0}
+    starts: list[float] = []
+    errors = iter([0.0002, 0.01, -0.01, None, 0.0])  # s; the second and third are clamped to 0.1 ms
+    loop = RateLoop(0.01, lambda now: None, clock=lambda: clock["t"])
+
+    def step(now: float):
+        starts.append(now)
+        if len(starts) == 5:
+            loop.stop()
+        return next(errors)
+
+    loop._step = step
+    loop._stop.wait = lambda delay: (clock.__setitem__("t", clock["t"] + delay), loop._stop.is_set())[1]
+    loop._run()
+    # Deadlines: 0.01; then +10 ms - 0.2 * 0.2 ms = 0.01996; - 0.1 ms (clamped) -> 0.02986;
+    # + 0.1 ms (clamped) -> 0.03996; None: no shift -> 0.04996.
+    assert starts == pytest.approx([0.01, 0.01996, 0.02986, 0.03996, 0.04996])

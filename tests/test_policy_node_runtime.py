@@ -156,3 +156,16 @@ def test_with_a_real_bundle_of_random_weights(tmp_path):
     expected = C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * bundle.act(obs)
     assert np.allclose(result.q_target_rad, expected, atol=1e-6)
     assert result.inference_s >= 0.0
+
+
+def test_phase_error_wraps_into_half_a_joint_period():
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
+    assert rt.phase_error_s(0.001) is None  # no period estimate yet
+    for k in range(5):  # joint states every 2 ms
+        rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=k, now_s=0.002 * k)
+    assert rt.joint_period_s == pytest.approx(0.002)
+    # Target 0.2 ms after an arrival: age 0.5 ms -> 0.3 ms late; age 1.9 ms -> the next arrival is
+    # 0.1 ms away, i.e. 0.3 ms early (-0.3 ms); age 5 ms (a message lost twice over) -> None.
+    assert rt.phase_error_s(0.0005) == pytest.approx(0.0003)
+    assert rt.phase_error_s(0.0019) == pytest.approx(-0.0003)
+    assert rt.phase_error_s(0.005) is None

@@ -70,6 +70,9 @@ class PolicyNode(Node):
             "cmd_vel_timeout_s", 0.5, _desc("cmd_vel silence after which the command is 0")
         ).value
         window = p("stats_window_ticks", 100, _desc("ticks the timing statistics cover (100 = 1 s)")).value
+        self.phase_lock = p(
+            "phase_lock", True, _desc("slide the 100 Hz grid into phase with joint_states (latency)")
+        ).value
         rt_priority = p(
             "realtime_priority",
             20,
@@ -181,9 +184,10 @@ class PolicyNode(Node):
             self.get_logger().warn(update.reason, throttle_duration_sec=LOG_THROTTLE_S)
 
     # --- the 100 Hz tick (loop thread) -----------------------------------------------------------
-    def _tick(self, now_s: float) -> None:
+    def _tick(self, now_s: float) -> float | None:
+        """One policy step; returns the phase error for the loop's lock onto the joint states."""
         if not self.context.ok():  # shutting down (SIGINT): the publishers are going away
-            return
+            return None
         result = self.runtime.step(now_s)
         if result.q_target_rad is None:
             self.withheld += 1
@@ -191,7 +195,7 @@ class PolicyNode(Node):
             self.get_logger().warn(
                 f"no joint_targets published: {result.reason}", throttle_duration_sec=LOG_THROTTLE_S
             )
-            return
+            return None
         self._publish_targets(result)
         self.latency_ms.add((time.monotonic() - result.joint_received_s) * 1e3)
         self.inference_ms.add(result.inference_s * 1e3)
@@ -201,6 +205,7 @@ class PolicyNode(Node):
                 f"height_map stale ({_ms(result.height_map_age_s)} ms): flat ground under the base assumed",
                 throttle_duration_sec=LOG_THROTTLE_S,
             )
+        return result.phase_error_s if self.phase_lock else None
 
     def _publish_targets(self, result: StepResult) -> None:
         msg = JointState()

@@ -40,6 +40,9 @@ JOINT_STATE_TIMEOUT_S = 0.05
 IMU_TIMEOUT_S = 0.05
 ODOM_TIMEOUT_S = 0.1
 HEIGHT_MAP_TIMEOUT_S = 0.1
+# Wanted delay between a joint state's arrival and the tick that uses it (s): enough for the
+# executor to have stored it, small against the 2 ms of a 500 Hz stream.
+JOINT_PHASE_TARGET_S = 2e-4
 
 
 class InputRejected(ValueError):
@@ -63,6 +66,9 @@ class StepResult:
     inference_s: float = float("nan")
     height_map_stale: bool = False
     height_map_age_s: float = float("inf")
+    # How much later than wanted this tick came relative to the joint-state stream (s), for the
+    # loop's phase lock: the tick should come JOINT_PHASE_TARGET_S after a joint state arrives.
+    phase_error_s: float | None = None
 
 
 def _finite(name: str, values: Sequence[float], size: int) -> np.ndarray:
@@ -103,6 +109,7 @@ class PolicyRuntime:
         self._odom: tuple[np.ndarray, np.ndarray, float] | None = None  # pos, lin vel body, t
         self._heights: tuple[np.ndarray, float] | None = None  # (693,), t
         self._perm_cache: tuple[tuple[str, ...], np.ndarray] | None = None
+        self.joint_period_s: float | None = None  # running estimate of the joint-state period
 
     # --- inputs (executor thread) ----------------------------------------------------------------
     def on_joint_state(
@@ -128,7 +135,17 @@ class PolicyRuntime:
         except ValueError as exc:
             raise InputRejected(str(exc)) from None
         with self._lock:
+            if self._joint is not None:
+                self._track_joint_period(now_s - self._joint[3])
             self._joint = (q, dq, stamp, now_s)
+
+    def _track_joint_period(self, interval_s: float) -> None:
+        # Median-like robustness is not needed: gaps (> 20 ms) and bursts (< 0.1 ms) are skipped.
+        if 1e-4 < interval_s < 0.02:
+            if self.joint_period_s is None:
+                self.joint_period_s = interval_s
+            else:
+                self.joint_period_s += 0.01 * (interval_s - self.joint_period_s)
 
     def on_imu(self, quat_xyzw: Sequence[float], gyro_radps: Sequence[float], now_s: float) -> None:
         quat = _finite("imu.orientation", quat_xyzw, 4)
@@ -219,4 +236,17 @@ class PolicyRuntime:
             inference_s=inference_s,
             height_map_stale=height_stale,
             height_map_age_s=height_age,
+            phase_error_s=self.phase_error_s(now_s - joint_t),
         )
+
+    def phase_error_s(self, joint_age_s: float) -> float | None:
+        """Signed distance of this tick from the wanted phase, wrapped into (-P/2, P/2].
+
+        joint_age_s = 0.5 ms with P = 2 ms: 0.3 ms late (tick earlier next time); 1.9 ms: the next
+        joint state is 0.1 ms away, so -0.3 ms (tick later).
+        """
+        period = self.joint_period_s
+        if period is None or not joint_age_s < 2.0 * period:
+            return None
+        error = joint_age_s - JOINT_PHASE_TARGET_S
+        return float(error - period * np.round(error / period))

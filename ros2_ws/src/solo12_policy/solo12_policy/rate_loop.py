@@ -13,6 +13,13 @@ load of a shared machine. It costs little (one step of ~0.1-0.5 ms per 10 ms)
 and the kernel's RT throttling still bounds it. Without permission the loop
 runs at normal priority and says so (`realtime` stays False).
 
+Phase lock (optional): `step` may return a phase error in seconds (positive: this
+tick came later than the step would like, e.g. long after the sensor message it
+uses arrived). The next deadline then moves by -gain x error, clamped to
++-max_phase_shift_s (0.1 ms, 1 % of a 10 ms period), so the grid slides slowly
+into phase with the sensor stream without ever making one period visibly short
+or long. Returning None leaves the grid alone.
+
 If a tick is late by more than one period (the machine stalled), the missed
 ticks are dropped rather than run in a burst: a burst of policy steps would
 send the bridge stale-looking targets in a row for nothing.
@@ -31,10 +38,13 @@ from solo12_policy.loop_stats import RollingStats
 class RateLoop:
     """Calls `step(now_s)` every `period_s`; records period error and lateness (ms)."""
 
+    PHASE_GAIN = 0.2
+    MAX_PHASE_SHIFT_S = 1e-4
+
     def __init__(
         self,
         period_s: float,
-        step: Callable[[float], None],
+        step: Callable[[float], float | None],
         stats_capacity: int = 2000,
         clock: Callable[[], float] = time.monotonic,
         name: str = "rate_loop",
@@ -98,13 +108,18 @@ class RateLoop:
             self.lateness_ms.add((start - deadline) * 1e3)
             last_start = start
             try:
-                self._step(start)
+                phase_error_s = self._step(start)
             except BaseException as exc:  # the owner decides what a failed step means
                 self.error = exc
                 self._stop.set()
                 break
             self.ticks += 1
             deadline += self.period_s
+            if phase_error_s is not None and phase_error_s == phase_error_s:  # not NaN
+                shift = max(
+                    -self.MAX_PHASE_SHIFT_S, min(self.MAX_PHASE_SHIFT_S, self.PHASE_GAIN * phase_error_s)
+                )
+                deadline -= shift
             now = self._clock()
             if now - deadline > self.period_s:
                 missed = int((now - deadline) / self.period_s)
