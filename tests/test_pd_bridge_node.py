@@ -46,12 +46,15 @@ class FakeRobotAndPolicy:
         node.create_subscription(String, "pd_bridge/state", lambda m: self.states.append(m.data), latched)
         self.q = LYING.copy()
         self.target: np.ndarray | None = None
+        self.sensors_on = True
         # Clients made up front: a client made just before its call can miss the reply while
         # discovery of its reply reader is still under way.
         self.clients = {name: node.create_client(Trigger, f"pd_bridge/{name}") for name in REQUESTS}
         node.create_timer(0.01, self._publish)
 
     def _publish(self) -> None:
+        if not self.sensors_on:
+            return
         self.joint_pub.publish(
             JointState(name=list(C.JOINT_NAMES), position=self.q.tolist(), velocity=[0.0] * 12)
         )
@@ -109,6 +112,7 @@ def test_stand_up_service_interpolates_to_nominal_with_standup_gains(domain_id, 
         np.testing.assert_allclose(commands[-1].q_ref, C.NOMINAL_JOINT_POS)
         assert "passive -> standing_up: stand_up requested" in bridge.output()
         assert "standing_up -> standing: stand-up complete" in bridge.output()
+        assert bridge.stop() == 0, bridge.output()
 
 
 def test_stale_targets_while_walking_latch_damping(domain_id, probe):
@@ -174,8 +178,13 @@ def test_bad_targets_and_joint_states_are_rejected_logged_and_never_forwarded(do
             fake.send_target(bad_names, bad_position)
             probe.spin_for(0.1)
         fake.target = good
+        # Same for joint_states (best effort, depth 1): pause the good ones around the NaN ones.
+        fake.sensors_on = False
         nan_state = JointState(name=names, position=[math.nan] * 12, velocity=[0.0] * 12)
-        fake.joint_pub.publish(nan_state)
+        for _ in range(3):
+            fake.joint_pub.publish(nan_state)
+            probe.spin_for(0.05)
+        fake.sensors_on = True
         expected = [
             "rejected joint_targets (1 so far): position: non-finite value for ['FR_HFE']",
             "rejected joint_targets (2 so far): expected 12 joint names, got 13",

@@ -94,6 +94,8 @@ def test_publishes_named_joint_states_imu_and_odom_in_the_right_frames(domain_id
         assert probe.spin_until(lambda: sim_topics.diagnostic("real_time_factor") is not None, 10.0)
         assert sim_topics.diagnostic("passive") == "True"
         assert float(sim_topics.diagnostic("step_time_us")) > 0.0
+        assert sim.stop() == 0, sim.output()  # Ctrl-C ends physics thread and node cleanly
+        assert "physics thread stopped" not in sim.output()
 
 
 def test_applies_commands_ignores_bad_ones_and_resets(domain_id, probe):

@@ -83,6 +83,13 @@ class PdBridgeNode(Node):
         )
 
     def _param(self, name: str, default, description: str):
+        if isinstance(default, float):  # accept `-p rate:=200` as well as 200.0
+            descriptor = ParameterDescriptor(description=description, dynamic_typing=True)
+            value = self.declare_parameter(name, default, descriptor).value
+            try:
+                return float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"parameter {name} must be a number, got {value!r}") from None
         return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
 
     # ----- inputs

@@ -96,6 +96,13 @@ class SimNode(Node):
         )
 
     def _param(self, name: str, default, description: str):
+        if isinstance(default, float):  # accept `-p rate:=200` as well as 200.0
+            descriptor = ParameterDescriptor(description=description, dynamic_typing=True)
+            value = self.declare_parameter(name, default, descriptor).value
+            try:
+                return float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"parameter {name} must be a number, got {value!r}") from None
         return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
 
     # ----- physics thread
@@ -104,6 +111,8 @@ class SimNode(Node):
         try:
             self._run_physics()
         except Exception as error:  # noqa: BLE001 - report any failure once and end the node
+            if not self.context.ok():  # Ctrl-C shut the context down under a publish: a normal exit
+                return
             self._physics_error = f"{type(error).__name__}: {error}"
             self.get_logger().fatal(f"physics thread stopped: {self._physics_error}")
             rclpy.try_shutdown(context=self.context)
