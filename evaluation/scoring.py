@@ -4,7 +4,9 @@ An attempt succeeds when the robot reaches the course's goal region within
 the course's time limit (20 s for one obstacle, 120 s for a continuous course)
 without falling and without getting stuck. The scorer sees only a trajectory
 of base poses, so the same code scores MuJoCo runs, PyBullet runs through the
-ROS stack and scripted motions in the tests.
+ROS stack and scripted motions in the tests. A runner may add its own fall
+signal (`external_fall`: off the course, physics diverged, the PD bridge
+damping), which counts like a fall seen in the pose.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ class Trajectory:
     base_height_above_terrain_m: np.ndarray  # (N,)
     roll_rad: np.ndarray  # (N,)
     pitch_rad: np.ndarray  # (N,)
+    external_fall: np.ndarray | None = None  # (N,) bool: the runner saw a fall the pose can't show
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -39,6 +42,8 @@ class Trajectory:
             "roll_rad": (self.roll_rad.shape, (n,)),
             "pitch_rad": (self.pitch_rad.shape, (n,)),
         }
+        if self.external_fall is not None:
+            shapes["external_fall"] = (self.external_fall.shape, (n,))
         for name, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"trajectory {name} has shape {got}, expected {want}")
@@ -72,6 +77,10 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
     fell = (trajectory.base_height_above_terrain_m < FALL_HEIGHT_ABOVE_TERRAIN_M) | (
         np.maximum(np.abs(trajectory.roll_rad), np.abs(trajectory.pitch_rad)) > FALL_TILT_RAD
     )
+    if trajectory.external_fall is not None:
+        fell = fell | np.asarray(trajectory.external_fall, dtype=bool)
+    # NaN poses (diverged physics, lost odometry) can satisfy no test above: they are falls too.
+    fell = fell | ~np.isfinite(trajectory.base_height_above_terrain_m) | ~np.isfinite(distance)
     reached = distance <= goal.goal_radius_m
     stuck = _stuck_mask(t, distance)
 
@@ -88,6 +97,19 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
     if outcome == "success":
         return AttemptResult(True, "success", float(t[index]), float(distance[index]))
     return AttemptResult(False, outcome, None, float(distance[index]))
+
+
+def score_if_decided(trajectory: Trajectory, goal: Goal) -> AttemptResult | None:
+    """The final result once it can no longer change, else None (the attempt must go on).
+
+    Success, fall and stuck are first events, so a prefix that shows one has its final
+    outcome; without one, the outcome is known only once the time limit has passed.
+    """
+    result = score_attempt(trajectory, goal)
+    elapsed_s = trajectory.time_s[-1] - trajectory.time_s[0]
+    if result.outcome != "timeout" or elapsed_s >= goal.time_limit_s:
+        return result
+    return None
 
 
 def _stuck_mask(t: np.ndarray, distance: np.ndarray) -> np.ndarray:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evaluation.scoring import Goal, Trajectory, score_attempt, success_rate
+from evaluation.scoring import Goal, Trajectory, score_attempt, score_if_decided, success_rate
 
 DT = 0.05
 GOAL = Goal(goal_xy_m=(4.0, 0.0), goal_radius_m=0.5, time_limit_s=20.0)
@@ -77,3 +77,36 @@ def test_success_rate_counts_successes():
 def test_bad_trajectory_shape_is_rejected():
     with pytest.raises(ValueError, match="base_xy_m"):
         Trajectory(np.arange(3.0), np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+def test_an_external_fall_signal_is_a_fall():
+    # The pose looks fine (e.g. standing on the low ground after dropping off the bridge),
+    # but the runner flagged a fall at t = 2 s: a failure even though the goal comes later.
+    xy = _walk(0.4, 20.0)
+    flag = np.zeros(len(xy), dtype=bool)
+    flag[40:] = True
+    t = _trajectory(xy)
+    flagged = Trajectory(t.time_s, t.base_xy_m, t.base_height_above_terrain_m, t.roll_rad, t.pitch_rad, flag)
+    result = score_attempt(flagged, GOAL)
+    assert result.outcome == "fell"
+
+
+def test_a_nan_pose_is_a_fall():
+    xy = _walk(0.4, 20.0)
+    xy[50:] = np.nan  # lost odometry / diverged physics from t = 2.5 s
+    assert score_attempt(_trajectory(xy), GOAL).outcome == "fell"
+
+
+def test_external_fall_shape_is_checked():
+    with pytest.raises(ValueError, match="external_fall"):
+        Trajectory(np.arange(3.0), np.zeros((3, 2)), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(4))
+
+
+def test_score_if_decided_waits_for_an_event_or_the_time_limit():
+    # 0.4 m/s: after 5 s (x = 2 m) nothing has happened yet -> undecided; the full walk succeeds.
+    assert score_if_decided(_trajectory(_walk(0.4, 5.0)), GOAL) is None
+    assert score_if_decided(_trajectory(_walk(0.4, 20.0)), GOAL).success
+    # Standing still for 7 s is already final: stuck after the 6 s window.
+    assert score_if_decided(_trajectory(np.zeros((140, 2))), GOAL).outcome == "stuck"
+    # 0.15 m/s never reaches the goal; once 20 s have passed the time-out is final.
+    assert score_if_decided(_trajectory(_walk(0.15, 21.0)), GOAL).outcome == "timeout"

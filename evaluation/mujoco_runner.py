@@ -1,0 +1,167 @@
+"""Table IV attempts in MuJoCo: every attempt of a row as one env of one batch, on the course.
+
+Reuses the training sidecar's pieces so the policy sees in evaluation exactly what it saw in
+training: the SOLO12 MuJoCo model with the course's HeightField as an hfield
+(solo12_terrain_classifier.engines), the rollout backend (training.backend: PD position
+actuators, `decimation` physics steps per policy step), the observation builder of the
+training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
+shared height-map sampler. No observation noise, pushes or friction randomisation: the
+paper's evaluation measures the policy, not the noise.
+
+An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
+as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
+once every attempt's outcome is final (success, fall, stuck) or the time limit has passed.
+A diverged simulation (NaN state) counts as a fall; that env is put back at its start so the
+batch goes on.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+from solo12_description import constants as C
+from solo12_description import mujoco_model
+from solo12_policy.bundle import PolicyBundle
+from solo12_terrain_classifier.courses import Course
+from solo12_terrain_classifier.engines import add_heightfield_to_mjspec
+from solo12_terrain_classifier.heightmap import HeightMapSampler
+
+from evaluation.protocol import AttemptPlan, goal_of, heading_commands, off_course
+from evaluation.results import AttemptRecord, RowResult
+from evaluation.scoring import Trajectory, score_attempt, score_if_decided
+from training.backend import MujocoRolloutBackend, StepResult, add_contact_sensors, disable_self_collisions
+from training.env import build_batch_observation
+from training.kinematics import quat_wxyz_to_rpy
+from training.tasks import EnvConfig
+
+ENV_DEFAULTS = EnvConfig()
+DECIDE_EVERY_STEPS = 50  # check for final outcomes every 0.5 s of simulated time
+
+
+def build_course_backend(course: Course, num_envs: int, nthread: int = 2) -> MujocoRolloutBackend:
+    """The training model (no floor) on the course's heightfield, as a rollout backend."""
+    spec = mujoco_model.build_spec(floor=False, timestep_s=ENV_DEFAULTS.physics_dt_s)
+    add_heightfield_to_mjspec(spec, course.field)
+    add_contact_sensors(spec)
+    model = spec.compile()
+    disable_self_collisions(model)
+    decimation = int(round(C.POLICY_DT_S / ENV_DEFAULTS.physics_dt_s))
+    return MujocoRolloutBackend([model], num_envs, decimation, nthread)
+
+
+def start_states(course: Course, plans: list[AttemptPlan]) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 19) qpos and (N, 18) qvel: spawn height above the terrain, nominal joints, at rest."""
+    n = len(plans)
+    pose = np.array([p.start_pose for p in plans], dtype=np.float64)
+    qpos = np.zeros((n, 19))
+    qpos[:, :2] = pose[:, :2]
+    qpos[:, 2] = course.field.height_at(pose[:, 0], pose[:, 1]) + C.SPAWN_HEIGHT_M
+    qpos[:, 3] = np.cos(pose[:, 2] / 2)  # w x y z, yaw only
+    qpos[:, 6] = np.sin(pose[:, 2] / 2)
+    qpos[:, 7:] = C.NOMINAL_JOINT_POS
+    return qpos, np.zeros((n, 18))
+
+
+class _Recorder:
+    """Per-attempt base samples at the policy rate, as scoring.Trajectory."""
+
+    def __init__(self, n: int, max_steps: int) -> None:
+        self.t = np.zeros(max_steps + 1)
+        self.xy = np.zeros((max_steps + 1, n, 2))
+        self.height = np.zeros((max_steps + 1, n))
+        self.roll = np.zeros((max_steps + 1, n))
+        self.pitch = np.zeros((max_steps + 1, n))
+        self.fall = np.zeros((max_steps + 1, n), dtype=bool)
+        self.count = 0
+
+    def add(self, t_s, xy, height, roll, pitch, fall) -> None:
+        k = self.count
+        self.t[k], self.xy[k], self.height[k], self.roll[k], self.pitch[k] = t_s, xy, height, roll, pitch
+        self.fall[k] = fall
+        self.count += 1
+
+    def trajectory(self, i: int) -> Trajectory:
+        k = self.count
+        return Trajectory(
+            self.t[:k].copy(),
+            self.xy[:k, i].copy(),
+            self.height[:k, i].copy(),
+            self.roll[:k, i].copy(),
+            self.pitch[:k, i].copy(),
+            external_fall=np.maximum.accumulate(self.fall[:k, i]),  # once fallen, fallen
+        )
+
+
+def run_row_mujoco(
+    bundle: PolicyBundle,
+    course: Course,
+    plans: list[AttemptPlan],
+    row: str,
+    nthread: int = 2,
+    max_time_s: float | None = None,
+) -> RowResult:
+    """All attempts of one row, batched; max_time_s caps the course's time limit (tests)."""
+    started = time.monotonic()
+    goal = goal_of(course)
+    limit_s = goal.time_limit_s if max_time_s is None else min(goal.time_limit_s, max_time_s)
+    n = len(plans)
+    terms = bundle.term_names
+    uses_heights = "heights" in terms
+    sampler = HeightMapSampler(course.field) if uses_heights else None
+    backend = build_course_backend(course, n, nthread)
+    try:
+        qpos0, qvel0 = start_states(course, plans)
+        backend.set_state(np.arange(n), qpos0, qvel0)
+        res = backend.step(np.tile(C.NOMINAL_JOINT_POS, (n, 1)))  # first state, as the training env
+        max_steps = int(round(limit_s / C.POLICY_DT_S))
+        recorder = _Recorder(n, max_steps)
+        diverged = np.zeros(n, dtype=bool)
+        actions = np.zeros((n, C.NUM_JOINTS))
+        decided: list = [None] * n
+        for step in range(max_steps + 1):
+            diverged |= _restart_diverged(backend, res, qpos0, qvel0)
+            yaw = quat_wxyz_to_rpy(res.qpos[:, 3:7])
+            xy = res.qpos[:, :2]
+            height = res.qpos[:, 2] - course.field.height_at(xy[:, 0], xy[:, 1])
+            fall = diverged | off_course(course, res.qpos[:, :3])
+            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall)
+            if step % DECIDE_EVERY_STEPS == 0 and step > 0:
+                for i in range(n):
+                    if decided[i] is None:
+                        decided[i] = score_if_decided(recorder.trajectory(i), goal)
+                if all(d is not None for d in decided):
+                    break
+            if step == max_steps:
+                break
+            cmd = heading_commands(course, plans, xy, yaw[:, 2])
+            heights = sampler.sample(xy, yaw[:, 2]) if sampler is not None else None
+            obs = build_batch_observation(res, cmd, actions, heights, terms)
+            actions = np.clip(
+                bundle.act(obs).astype(np.float64), -ENV_DEFAULTS.clip_actions, ENV_DEFAULTS.clip_actions
+            )
+            res = backend.step(C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * actions)
+    finally:
+        backend.close()
+    results = RowResult(row, course.name, "mujoco", wall_s=0.0)
+    for i, plan in enumerate(plans):
+        trajectory = recorder.trajectory(i)
+        scored = score_attempt(trajectory, replace(goal, time_limit_s=limit_s))
+        results.attempts.append(AttemptRecord(plan, scored))
+    results.wall_s = time.monotonic() - started
+    return results
+
+
+def _restart_diverged(
+    backend: MujocoRolloutBackend, res: StepResult, qpos0: np.ndarray, qvel0: np.ndarray
+) -> np.ndarray:
+    """Envs whose state went non-finite: back to their start (so the batch stays finite)."""
+    bad = ~(np.all(np.isfinite(res.qpos), axis=1) & np.all(np.isfinite(res.qvel), axis=1))
+    if np.any(bad):
+        ids = np.flatnonzero(bad)
+        backend.set_state(ids, qpos0[ids], qvel0[ids])
+        res.qpos[ids], res.qvel[ids] = qpos0[ids], qvel0[ids]
+        res.base_lin_vel_local_mps[ids] = 0.0
+        res.base_gyro_radps[ids] = 0.0
+    return bad

@@ -1,0 +1,129 @@
+"""`make eval POLICY=... SIM=mujoco|pybullet`: the paper's Table IV protocol on one policy bundle.
+
+    python -m evaluation.table_iv --policy DIR --sim mujoco|pybullet [--attempts 10] [--seed S]
+                                  [--rows planar trench_bridge ...] [--json PATH]
+
+10 attempts per row on the evaluation courses (planar; planar with random obstacles; inclined
+terrain and stairs; trench/bridge; all but inclines/stairs continuously; all continuously),
+each driven by the course's reference command (paper Table V) with a heading controller
+towards the goal (evaluation.protocol). Success (evaluation.scoring): the goal reached within
+the course's time limit (20 s per obstacle, 2 min for a continuous course), no fall, not
+stuck. --sim mujoco runs all attempts of a row as one batch on the training sidecar's physics;
+--sim pybullet drives the whole ROS stack (run it under scripts/with_ros.sh). The seed and
+every attempt's start pose and command are printed. One line per row, then:
+
+    policy=... sim=... all_continuously_success=...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from solo12_policy.bundle import BundleError, load_bundle
+from solo12_terrain_classifier.courses import load_course
+
+from evaluation.paper_reference import ROWS_BY_KEY, TABLE_IV_ROWS
+from evaluation.protocol import DEFAULT_SEED, plan_attempts
+from evaluation.results import RowResult, summary_line
+
+SIMS = ("mujoco", "pybullet")
+
+
+def evaluate_bundle(
+    policy_dir: str,
+    sim: str,
+    rows: list[str],
+    attempts: int,
+    seed: int,
+    nthread: int = 2,
+    max_time_s: float | None = None,
+    log_dir: Path | None = None,
+    progress=print,
+) -> list[RowResult]:
+    """Run the chosen rows; BundleError (one line) when the bundle can't be run here."""
+    if sim not in SIMS:
+        raise ValueError(f"unknown sim {sim!r}; expected one of {SIMS}")
+    bundle = load_bundle(policy_dir)
+    results = []
+    for key in rows:
+        table_row = ROWS_BY_KEY[key]
+        course = load_course(table_row.course)
+        plans = plan_attempts(course, attempts, seed, vary_start=sim == "mujoco")
+        for plan in plans:
+            x, y, yaw = plan.start_pose
+            progress(
+                f"  {key} attempt {plan.index}: start=({x:.3f},{y:.3f},{yaw:+.3f}) "
+                f"cmd=({plan.vx_mps:.3f},{plan.vy_mps:.3f},{plan.yaw_rate_radps:+.3f})"
+            )
+        if sim == "mujoco":
+            from evaluation.mujoco_runner import run_row_mujoco
+
+            result = run_row_mujoco(bundle, course, plans, key, nthread=nthread, max_time_s=max_time_s)
+        else:
+            from evaluation.pybullet_runner import run_row_pybullet
+
+            row_logs = Path(log_dir) / key if log_dir is not None else None
+            result = run_row_pybullet(policy_dir, course, plans, key, log_dir=row_logs, progress=progress)
+        progress(result.line())
+        results.append(result)
+    return results
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="evaluation.table_iv", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--policy", required=True, help="policy bundle directory")
+    p.add_argument("--sim", choices=SIMS, default="mujoco")
+    p.add_argument("--attempts", type=int, default=10, help="attempts per row (paper: 10)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the attempt variations")
+    p.add_argument("--rows", nargs="+", choices=list(ROWS_BY_KEY), default=[r.key for r in TABLE_IV_ROWS])
+    p.add_argument("--nthread", type=int, default=2, help="MuJoCo rollout threads")
+    p.add_argument("--max-time-s", type=float, default=None, help="cap on every time limit (smoke runs)")
+    p.add_argument("--log-dir", type=Path, default=None, help="PyBullet node logs (default: temp dirs)")
+    p.add_argument("--json", type=Path, default=None, help="also write the per-attempt results here")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.attempts < 1:
+        print("--attempts must be >= 1", file=sys.stderr)
+        return 2
+    print(
+        f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}", flush=True
+    )
+    try:
+        results = evaluate_bundle(
+            args.policy,
+            args.sim,
+            args.rows,
+            args.attempts,
+            args.seed,
+            nthread=args.nthread,
+            max_time_s=args.max_time_s,
+            log_dir=args.log_dir,
+            progress=lambda line: print(line, flush=True),
+        )
+    except BundleError as exc:
+        print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)
+        return 1
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "policy": args.policy,
+            "sim": args.sim,
+            "seed": args.seed,
+            "attempts": args.attempts,
+            "rows": [r.to_json() for r in results],
+        }
+        args.json.write_text(json.dumps(payload, indent=1) + "\n")
+    print(summary_line(args.policy, args.sim, results), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
