@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import NodeProcess
 from sensor_msgs.msg import Imu, JointState
@@ -44,6 +45,10 @@ class FakeRobotAndPolicy:
         self.states: list[str] = []
         node.create_subscription(JointTrajectory, "joint_commands", self.raw_commands.append, 50)
         node.create_subscription(String, "pd_bridge/state", lambda m: self.states.append(m.data), latched)
+        self.diagnostics: list[DiagnosticStatus] = []
+        node.create_subscription(
+            DiagnosticArray, "diagnostics", lambda m: self.diagnostics.extend(m.status), 10
+        )
         self.q = LYING.copy()
         self.target: np.ndarray | None = None
         self.sensors_on = True
@@ -149,6 +154,15 @@ def test_stale_targets_while_walking_latch_damping(domain_id, probe):
         assert fake.states[-1] == "damping"
         assert not fake.call("walk").success
         assert fake.call("stand_up").message == "damping -> standing_up"
+
+        # Diagnostics (1 Hz) name the state, the fault and the input rates.
+        def latest() -> dict[str, str]:
+            return {kv.key: kv.value for kv in fake.diagnostics[-1].values} if fake.diagnostics else {}
+
+        assert probe.spin_until(lambda: latest().get("state") in ("standing_up", "standing"), 10.0)
+        values = latest()
+        assert values["last_fault"].startswith("joint_targets stale")
+        assert float(values["joint_states_hz"]) > 0 and float(values["joint_commands_hz"]) > 0
 
 
 def test_bad_targets_and_joint_states_are_rejected_logged_and_never_forwarded(domain_id, probe):
