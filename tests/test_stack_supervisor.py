@@ -1,8 +1,11 @@
 """The process supervisor: ros2-run lookup, parameters on the command line, environment, shutdown."""
 
 import pytest
+from solo12_sim.stack_session import StackSession
 from solo12_sim.stack_supervisor import (
     DEFAULT_DOMAIN_ID,
+    DEFAULT_DOMAIN_IDS,
+    DomainClaim,
     NodeSpec,
     StackSupervisor,
     executable_path,
@@ -15,7 +18,7 @@ pytestmark = pytest.mark.ros  # needs the colcon install (ament index) sourced
 
 
 def test_stack_nodes_in_start_order_with_the_policy_parameter():
-    specs = stack_nodes("/tmp/bundle", sim_params={"gui": False})
+    specs = stack_nodes("/tmp/bundle", course="trench", node_params={"sim_node": {"gui": False}})
     assert [s.executable for s in specs] == [
         "sim_node",
         "heightmap_node",
@@ -23,8 +26,12 @@ def test_stack_nodes_in_start_order_with_the_policy_parameter():
         "policy_node",
         "pd_bridge_node",
     ]
-    assert specs[3].params == {"policy": "/tmp/bundle"} and specs[0].params == {"gui": False}
-    assert stack_nodes()[3].params == {}  # no --policy: the node's own default (the shipped bundle)
+    assert specs[3].params == {"policy": "/tmp/bundle"}
+    # The sim and the height-map sampler must build the same course.
+    assert specs[0].params == {"course": "trench", "gui": False} and specs[1].params == {"course": "trench"}
+    assert all(spec.params == {} for spec in stack_nodes())  # no options: every node's own defaults
+    with pytest.raises(ValueError, match="unknown node"):
+        stack_nodes(node_params={"sim": {}})
 
 
 def test_node_command_is_the_ros2_run_executable_with_ros_args():
@@ -44,6 +51,22 @@ def test_environment_domain_precedence():
     env = ros_environment(12, base={"ROS_DOMAIN_ID": "7"})
     assert env["ROS_DOMAIN_ID"] == "12" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert not 1 <= DEFAULT_DOMAIN_ID <= 100  # the tests' range (ros_harness)
+
+
+def test_concurrent_sessions_claim_different_domains(tmp_path, monkeypatch):
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    first, second = DomainClaim(), DomainClaim()
+    try:
+        assert first.domain_id != second.domain_id
+        assert {first.domain_id, second.domain_id} <= set(DEFAULT_DOMAIN_IDS)
+        session = StackSession(tmp_path, env={})  # no ROS_DOMAIN_ID anywhere: a free claimed one
+        assert session.domain_id in DEFAULT_DOMAIN_IDS
+        assert session.domain_id not in (first.domain_id, second.domain_id)
+        session.stop()  # never started: releases the claim only
+        assert StackSession(tmp_path, env={"ROS_DOMAIN_ID": "33"}).domain_id == 33
+    finally:
+        first.release()
+        second.release()
 
 
 def test_nodes_end_on_sigint_and_a_failed_start_leaves_none(domain_id, tmp_path):

@@ -57,8 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     session = StackSession(
         log_dir,
         policy_dir=args.policy,
-        sim_params={"gui": False},
-        policy_params={"stats_window_ticks": ticks, "realtime_priority": args.realtime_priority},
+        node_params={
+            "sim_node": {"gui": False},
+            "policy_node": {"stats_window_ticks": ticks, "realtime_priority": args.realtime_priority},
+        },
     )
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {log_dir}", flush=True)
     try:

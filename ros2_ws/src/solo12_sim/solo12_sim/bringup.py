@@ -8,7 +8,7 @@ as separate processes from the colcon install (run it under scripts/with_ros.sh)
 each with its own log file, waits until they are up, stands the robot up,
 switches the bridge to walking, drives the cmd_vel script (`--commands`,
 default forward 0.4 m/s 15 s, turn, sideways, stop; scaled to --duration) on
-the sim's terrain course (`--course`, passed to sim_node), prints a live status
+the terrain course (`--course`, for sim_node and heightmap_node), prints a live status
 line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C,
 writes the tracking plot and prints the summary as its last line:
 
@@ -32,6 +32,7 @@ from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
 from solo12_sim.run_metrics import RunRecord, summarise
 from solo12_sim.run_plot import write_tracking_plot
 from solo12_sim.stack_session import StackError, StackSession
+from solo12_sim.stack_supervisor import STACK_NODES
 
 RECORD_PERIOD_S = 0.02  # 50 Hz samples for the plot and the metrics
 STATUS_PERIOD_S = 0.25
@@ -127,7 +128,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="solo12_sim.bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--headless", action="store_true", help="no PyBullet GUI")
     parser.add_argument("--duration", type=float, default=None, help="course length in s (default: nominal)")
-    parser.add_argument("--course", default="flat", help="terrain course of sim_node (default: flat)")
+    parser.add_argument(
+        "--course", default="flat", help="terrain course of sim_node and heightmap_node (default: flat)"
+    )
     parser.add_argument(
         "--commands", default="default", choices=sorted(COURSES), help="cmd_vel script (default: default)"
     )
@@ -137,15 +140,48 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--out", type=Path, default=None, help="dir for logs and the plot (default: runs/demo/...)"
     )
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="extra node parameter, e.g. sim_node.sensor_noise=true (repeatable; the demo bar uses none)",
+    )
     return parser.parse_args(argv)
+
+
+def parse_params(items: list[str]) -> dict[str, dict[str, object]]:
+    """['pd_bridge_node.imu_timeout_s=0.1'] -> {'pd_bridge_node': {'imu_timeout_s': 0.1}}."""
+    nodes = [exe for _, exe in STACK_NODES]
+    params: dict[str, dict[str, object]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        node, dot, name = key.partition(".")
+        if not (sep and dot and name) or node not in nodes:
+            raise SystemExit(
+                f"--param {item!r}: expected NODE.NAME=VALUE with NODE one of {', '.join(nodes)}"
+            )
+        value: object = text
+        if text in ("true", "false"):
+            value = text == "true"
+        else:
+            for kind in (int, float):
+                try:
+                    value = kind(text)
+                    break
+                except ValueError:
+                    continue
+        params.setdefault(node, {})[name] = value
+    return params
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     course = CmdVelCourse(args.commands, args.duration)
     out = args.out or Path.cwd() / "runs" / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
-    sim_params = {"gui": not args.headless, "course": args.course}
-    session = StackSession(out / "logs", policy_dir=args.policy, sim_params=sim_params)
+    node_params = parse_params(args.param)
+    node_params.setdefault("sim_node", {}).setdefault("gui", not args.headless)
+    session = StackSession(out / "logs", policy_dir=args.policy, course=args.course, node_params=node_params)
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {out / 'logs'}", flush=True)
     record = RunRecord()
     status = StatusLine()

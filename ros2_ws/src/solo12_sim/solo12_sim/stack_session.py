@@ -11,12 +11,13 @@ for `standing`, calls pd_bridge/walk and waits for `walking`. Failures raise
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Mapping
 from pathlib import Path
 
 from solo12_sim.stack_client import StackClient
-from solo12_sim.stack_supervisor import StackSupervisor, ros_environment, stack_nodes
+from solo12_sim.stack_supervisor import DomainClaim, StackSupervisor, ros_environment, stack_nodes
 
 
 class StackError(RuntimeError):
@@ -29,15 +30,24 @@ class StackSession:
         log_dir: Path,
         domain_id: int | None = None,
         policy_dir: str | None = None,
-        sim_params: Mapping[str, object] | None = None,
-        policy_params: Mapping[str, object] | None = None,
-        bridge_params: Mapping[str, object] | None = None,
+        course: str | None = None,
+        node_params: Mapping[str, Mapping[str, object]] | None = None,
         env: Mapping[str, str] | None = None,
     ) -> None:
-        self.env = ros_environment(domain_id, base=env)
+        """node_params: extra parameters by executable name, e.g. {"sim_node": {"gui": True}}.
+
+        Domain: domain_id if given, else ROS_DOMAIN_ID of env (or os.environ), else a free one
+        of DEFAULT_DOMAIN_IDS, held until stop() so two demos on one machine never meet.
+        """
+        base = dict(os.environ if env is None else env)
+        self._claim: DomainClaim | None = None
+        if domain_id is None and "ROS_DOMAIN_ID" not in base:
+            self._claim = DomainClaim()
+            domain_id = self._claim.domain_id
+        self.env = ros_environment(domain_id, base=base)
         self.domain_id = int(self.env["ROS_DOMAIN_ID"])
         self.supervisor = StackSupervisor(
-            stack_nodes(policy_dir, sim_params, policy_params, bridge_params), Path(log_dir), self.env
+            stack_nodes(policy_dir, course, node_params), Path(log_dir), self.env
         )
         self.client: StackClient | None = None
 
@@ -72,7 +82,7 @@ class StackSession:
         client = self.require_client()
         for attempt in range(1, attempts + 1):
             seen = len(client.watch.bridge_states)
-            self._request("stand_up")
+            self._request_until_accepted("stand_up", timeout_s=standing_timeout_s)
 
             def settled(seen: int = seen) -> bool:
                 # A state message after the request: the old 'damping' must not count.
@@ -97,6 +107,19 @@ class StackSession:
             line for line in self.supervisor["pd_bridge_node"].output().splitlines() if "-> damping" in line
         ]
         return lines[-1].split("]: ", 1)[-1] if lines else ""
+
+    def _request_until_accepted(self, service: str, timeout_s: float) -> None:
+        """Call until the bridge accepts: just after start it may not have its first joint state yet."""
+        client = self.require_client()
+        deadline = time.monotonic() + timeout_s
+        while True:
+            ok, message = client.call(service)
+            if ok:
+                return
+            if time.monotonic() > deadline:
+                raise StackError(f"pd_bridge/{service} refused for {timeout_s:.0f} s: {message}")
+            self.check_alive()
+            client.spin_for(0.5)
 
     def _request(self, service: str) -> None:
         ok, message = self.require_client().call(service)
@@ -123,7 +146,10 @@ class StackSession:
             finally:
                 self.client.close()
                 self.client = None
-        return self.supervisor.stop_all(sigint_timeout_s)
+        codes = self.supervisor.stop_all(sigint_timeout_s)
+        if self._claim is not None:
+            self._claim.release()
+        return codes
 
     def __enter__(self) -> StackSession:
         try:

@@ -11,16 +11,44 @@ no node outlives the supervisor.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
+import tempfile
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# Outside the 1..100 range the tests lock, so a demo never lands in a test's graph.
+# Outside the 1..100 range the tests lock, so a demo never lands in a test's graph. Two demos
+# at once on one machine each claim their own id from DEFAULT_DOMAIN_IDS (a file lock each).
 DEFAULT_DOMAIN_ID = 142
+DEFAULT_DOMAIN_IDS = range(DEFAULT_DOMAIN_ID, DEFAULT_DOMAIN_ID + 30)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "solo12_ros_domain_locks"
+
+
+class DomainClaim:
+    """A ROS_DOMAIN_ID from DEFAULT_DOMAIN_IDS held (flock) until release() or process exit."""
+
+    def __init__(self) -> None:
+        _LOCK_DIR.mkdir(exist_ok=True)
+        for domain_id in DEFAULT_DOMAIN_IDS:
+            handle = open(_LOCK_DIR / f"{domain_id}.lock", "w")
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                handle.close()
+                continue
+            self.domain_id = domain_id
+            self._handle = handle
+            return
+        raise RuntimeError(f"every ROS_DOMAIN_ID in {DEFAULT_DOMAIN_IDS} is taken; set ROS_DOMAIN_ID")
+
+    def release(self) -> None:
+        if not self._handle.closed:
+            fcntl.flock(self._handle, fcntl.LOCK_UN)
+            self._handle.close()
 
 
 @dataclass(frozen=True)
@@ -36,23 +64,41 @@ class NodeSpec:
         return self.executable
 
 
+STACK_NODES = (
+    ("solo12_sim", "sim_node"),
+    ("solo12_terrain_classifier", "heightmap_node"),
+    ("solo12_terrain_classifier", "classifier_node"),
+    ("solo12_policy", "policy_node"),
+    ("solo12_pd_bridge", "pd_bridge_node"),
+)
+
+
 def stack_nodes(
     policy_dir: str | None = None,
-    sim_params: Mapping[str, object] | None = None,
-    policy_params: Mapping[str, object] | None = None,
-    bridge_params: Mapping[str, object] | None = None,
+    course: str | None = None,
+    node_params: Mapping[str, Mapping[str, object]] | None = None,
 ) -> list[NodeSpec]:
-    """The five nodes in start order: sensors first, then the consumers, the bridge last."""
-    policy = dict(policy_params or {})
-    if policy_dir is not None:
-        policy["policy"] = str(policy_dir)
-    return [
-        NodeSpec("solo12_sim", "sim_node", dict(sim_params or {})),
-        NodeSpec("solo12_terrain_classifier", "heightmap_node"),
-        NodeSpec("solo12_terrain_classifier", "classifier_node"),
-        NodeSpec("solo12_policy", "policy_node", policy),
-        NodeSpec("solo12_pd_bridge", "pd_bridge_node", dict(bridge_params or {})),
-    ]
+    """The five nodes in start order: sensors first, then the consumers, the bridge last.
+
+    course goes to sim_node and heightmap_node (both must build the same terrain);
+    policy_dir to policy_node; node_params adds parameters by executable name.
+    """
+    extra = dict(node_params or {})
+    unknown = set(extra) - {exe for _, exe in STACK_NODES}
+    if unknown:
+        raise ValueError(
+            f"parameters for unknown node(s) {sorted(unknown)}; nodes: {[e for _, e in STACK_NODES]}"
+        )
+    specs = []
+    for package, executable in STACK_NODES:
+        params: dict[str, object] = {}
+        if course is not None and executable in ("sim_node", "heightmap_node"):
+            params["course"] = course
+        if policy_dir is not None and executable == "policy_node":
+            params["policy"] = str(policy_dir)
+        params.update(extra.get(executable, {}))
+        specs.append(NodeSpec(package, executable, params))
+    return specs
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -72,7 +118,10 @@ def executable_path(package: str, executable: str) -> Path:
 
 
 def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for the nodes: the given domain (or ROS_DOMAIN_ID, or ours), localhost discovery."""
+    """Environment for the nodes: domain_id if given, else the base's ROS_DOMAIN_ID; localhost discovery.
+
+    With neither, ROS_DOMAIN_ID is DEFAULT_DOMAIN_ID (StackSession claims a free one instead).
+    """
     env = dict(os.environ if base is None else base)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
