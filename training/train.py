@@ -103,7 +103,7 @@ def train(
     with tqdm(total=iterations, desc=f"train {task.name}", disable=quiet, mininterval=2.0) as bar:
         install_progress_hooks(runner, env, bar)
         runner.learn(iterations, init_at_random_ep_len=not resume)
-    done_iterations = runner.current_learning_iteration + 1
+    done_iterations = start_it + iterations  # completed learning iterations, resumed ones included
     out_dir = out_dir or (REPO_ROOT / "policies" / f"solo12_{task.name}")
     info = {
         "task": task.name,
