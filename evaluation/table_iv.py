@@ -42,6 +42,7 @@ def evaluate_bundle(
     max_time_s: float | None = None,
     log_dir: Path | None = None,
     progress=print,
+    node_params: dict[str, dict[str, object]] | None = None,
 ) -> list[RowResult]:
     """Run the chosen rows; BundleError (one line) when the bundle can't be run here."""
     if sim not in SIMS:
@@ -66,10 +67,22 @@ def evaluate_bundle(
             from evaluation.pybullet_runner import run_row_pybullet
 
             row_logs = Path(log_dir) / key if log_dir is not None else None
-            result = run_row_pybullet(policy_dir, course, plans, key, log_dir=row_logs, progress=progress)
+            result = run_row_pybullet(
+                policy_dir, course, plans, key, log_dir=row_logs, progress=progress, node_params=node_params
+            )
         progress(result.line())
         results.append(result)
     return results
+
+
+def node_params_from_args(items: list[str]) -> dict[str, dict[str, object]]:
+    from evaluation.pybullet_runner import parse_node_param
+
+    params: dict[str, dict[str, object]] = {}
+    for item in items:
+        node, name, value = parse_node_param(item)
+        params.setdefault(node, {})[name] = value
+    return params
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -85,6 +98,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-time-s", type=float, default=None, help="cap on every time limit (smoke runs)")
     p.add_argument("--log-dir", type=Path, default=None, help="PyBullet node logs (default: temp dirs)")
     p.add_argument("--json", type=Path, default=None, help="also write the per-attempt results here")
+    p.add_argument(
+        "--node-param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME=VALUE",
+        help="PyBullet stack: extra node parameter (repeatable), printed with the results",
+    )
     return p.parse_args(argv)
 
 
@@ -97,6 +117,13 @@ def main(argv: list[str] | None = None) -> int:
         f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}", flush=True
     )
     try:
+        node_params = node_params_from_args(args.node_param)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    for node, params in node_params.items():
+        print(f"node parameters {node}: {params}", flush=True)
+    try:
         results = evaluate_bundle(
             args.policy,
             args.sim,
@@ -107,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             max_time_s=args.max_time_s,
             log_dir=args.log_dir,
             progress=lambda line: print(line, flush=True),
+            node_params=node_params,
         )
     except BundleError as exc:
         print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)
@@ -118,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             "sim": args.sim,
             "seed": args.seed,
             "attempts": args.attempts,
+            "node_params": node_params,
             "rows": [r.to_json() for r in results],
         }
         args.json.write_text(json.dumps(payload, indent=1) + "\n")

@@ -1,0 +1,224 @@
+"""Table IV attempts through the real ROS stack in PyBullet (sim-to-sim transfer from MuJoCo).
+
+The five nodes (sim_node on the row's course, heightmap_node, classifier_node, policy_node with
+the bundle, pd_bridge_node) run as processes from the colcon install through
+solo12_sim.stack_session; this process is only the operator: it subscribes odom, publishes
+cmd_vel and calls the bridge and sim services (solo12_sim.stack_client).
+
+One stack per row. Before each attempt: pd_bridge/damp, sim/reset (the robot back at the
+course's start pose), pd_bridge/stand_up from there (retried when a watchdog aborts it on a
+loaded machine), wait for `standing`, pd_bridge/walk; the attempt clock starts when the
+bridge reports `walking`. sim/reset always restores the course's own start pose, so in
+PyBullet the attempts vary the command only (protocol.plan_attempts(vary_start=False)).
+The robot is sampled from odom at 50 Hz. The bridge going to `damping` for a tilt beyond
+its limit is a fall; for a watchdog (stale joint states, IMU or targets: the stack, not the
+policy, failed) the attempt is reported as an error with the bridge's reason. A node that
+dies ends the row: the attempts not run are reported as errors, never as numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from solo12_terrain_classifier.courses import Course
+
+from evaluation.protocol import AttemptPlan, goal_of, heading_commands, off_course
+from evaluation.results import AttemptRecord, RowResult
+from evaluation.scoring import Trajectory, score_if_decided
+
+SAMPLE_PERIOD_S = 0.02  # 50 Hz odom samples and cmd_vel messages
+DECIDE_PERIOD_S = 0.5
+STANDING_TIMEOUT_S = 15.0
+STAND_UP_TRIES = 4  # a watchdog can abort a stand-up on a loaded machine; the bridge allows retries
+SETTLE_AFTER_RESET_S = 0.5  # the damped robot settles on the ground at the start pose
+
+
+class AttemptSamples:
+    """Odom samples of one attempt (lists while running, a Trajectory at the end)."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.xyz: list[tuple[float, float, float]] = []
+        self.height: list[float] = []
+        self.roll: list[float] = []
+        self.pitch: list[float] = []
+        self.fall: list[bool] = []
+
+    def add(self, t_s: float, xyz, height_m: float, roll: float, pitch: float, fall: bool) -> None:
+        self.t.append(t_s)
+        self.xyz.append(tuple(xyz))
+        self.height.append(height_m)
+        self.roll.append(roll)
+        self.pitch.append(pitch)
+        self.fall.append(bool(fall or (self.fall[-1] if self.fall else False)))  # once fallen, fallen
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def trajectory(self) -> Trajectory:
+        xyz = np.asarray(self.xyz, dtype=np.float64).reshape(-1, 3)
+        return Trajectory(
+            np.asarray(self.t),
+            xyz[:, :2].copy(),
+            np.asarray(self.height),
+            np.asarray(self.roll),
+            np.asarray(self.pitch),
+            external_fall=np.asarray(self.fall, dtype=bool),
+        )
+
+
+def merge_node_params(*layers: dict[str, dict[str, object]]) -> dict[str, dict[str, object]]:
+    merged: dict[str, dict[str, object]] = {}
+    for layer in layers:
+        for node, params in layer.items():
+            merged.setdefault(node, {}).update(params)
+    return merged
+
+
+def parse_node_param(text: str) -> tuple[str, str, object]:
+    """'NODE:NAME=VALUE' -> (node, name, value as bool, int, float or str); ValueError otherwise."""
+    node, sep, rest = text.partition(":")
+    name, eq, raw = rest.partition("=")
+    if not (sep and eq and node and name and raw):
+        raise ValueError(
+            f"node parameter {text!r}: expected NODE:NAME=VALUE, e.g. pd_bridge_node:rate_hz=200"
+        )
+    value: object = raw
+    if raw.lower() in ("true", "false"):
+        value = raw.lower() == "true"
+    else:
+        for kind in (int, float):
+            try:
+                value = kind(raw)
+                break
+            except ValueError:
+                continue
+    return node, name, value
+
+
+def _prepare_attempt(session) -> None:
+    """Damp, teleport to the start, stand up from there, walk: every attempt starts alike."""
+    from solo12_sim.stack_session import StackError
+
+    client = session.require_client()
+    client.send_cmd_vel(0.0, 0.0, 0.0)
+    ok, message = client.call("damp")  # accepted from any state; stand_up then starts a fresh one
+    if not ok:
+        raise StackError(f"pd_bridge/damp failed: {message}")
+    ok, message = client.call("reset")
+    if not ok:
+        raise StackError(f"sim/reset failed: {message}")
+    client.spin_for(SETTLE_AFTER_RESET_S)
+    session.stand_up_and_walk(standing_timeout_s=STANDING_TIMEOUT_S, attempts=STAND_UP_TRIES)
+
+
+def drive_attempt(session, course: Course, plan: AttemptPlan) -> AttemptRecord:
+    """One attempt on a running stack, from its preparation to its final outcome."""
+    client = session.require_client()
+    _prepare_attempt(session)
+    goal = goal_of(course)
+    samples = AttemptSamples()
+    faults_before = len(_damping_lines(session))
+    start = time.monotonic()
+    next_sample = start
+    next_decide = start + DECIDE_PERIOD_S
+    while True:
+        now = time.monotonic()
+        t = now - start
+        session.check_alive()
+        if now >= next_sample:
+            b = client.base
+            cmd = heading_commands(course, [plan], np.array([[b.x_m, b.y_m]]), np.array([b.yaw_rad]))[0]
+            client.send_cmd_vel(*cmd)
+            if math.isfinite(b.x_m):
+                xyz = (b.x_m, b.y_m, b.z_m)
+                ground = float(course.field.height_at(b.x_m, b.y_m))
+                damped = client.bridge_state == "damping"
+                if damped:
+                    reason = _damping_reason(session, faults_before)
+                    if not reason.startswith("tilt"):
+                        client.send_cmd_vel(0.0, 0.0, 0.0)
+                        return AttemptRecord(plan, None, f"bridge watchdog, not a fall: {reason}")
+                fall = damped or bool(off_course(course, np.array(xyz))[0])
+                samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall)
+            next_sample += SAMPLE_PERIOD_S
+        if now >= next_decide and len(samples) >= 2:
+            result = score_if_decided(samples.trajectory(), goal)
+            if result is not None:
+                client.send_cmd_vel(0.0, 0.0, 0.0)
+                return AttemptRecord(plan, result)
+            next_decide += DECIDE_PERIOD_S
+        if t > goal.time_limit_s + 2.0 and len(samples) < 2:
+            return AttemptRecord(plan, None, "no odom during the attempt")
+        client.spin_for(max(0.0, min(next_sample, next_decide) - time.monotonic()))
+
+
+def _damping_lines(session) -> list[str]:
+    process = session.supervisor.processes.get("pd_bridge_node")
+    return [line for line in process.output().splitlines() if "-> damping" in line] if process else []
+
+
+def _damping_reason(session, seen: int, wait_s: float = 0.5) -> str:
+    """The reason of the first '-> damping' the bridge logged after `seen` of them (log may lag)."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        lines = _damping_lines(session)
+        if len(lines) > seen:
+            return lines[seen].split("-> damping: ", 1)[-1]
+        if time.monotonic() > deadline:
+            return "unknown (no damping line in the bridge log)"
+        session.require_client().spin_for(0.05)
+
+
+def run_row_pybullet(
+    policy_dir: str,
+    course: Course,
+    plans: list[AttemptPlan],
+    row: str,
+    log_dir: Path | None = None,
+    domain_id: int | None = None,
+    progress=print,
+    node_params: dict[str, dict[str, object]] | None = None,
+) -> RowResult:
+    """All attempts of one row on one stack; node logs go to log_dir (a temp dir by default).
+
+    node_params: extra node parameters by executable, e.g. {"pd_bridge_node": {...}}.
+    """
+    from solo12_sim.stack_session import StackError, StackSession
+
+    started = time.monotonic()
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"solo12_eval_{row}_"))
+    result = RowResult(row, course.name, "pybullet")
+    session = StackSession(
+        log_dir,
+        domain_id=domain_id,
+        policy_dir=str(policy_dir),
+        course=str(course.path),  # sim_node and heightmap_node build the same terrain from it
+        node_params=merge_node_params({"sim_node": {"gui": False}}, node_params or {}),
+    )
+    try:
+        session.start()
+        for plan in plans:
+            try:
+                attempt = drive_attempt(session, course, plan)
+            except StackError as exc:
+                if session.supervisor.dead():
+                    raise
+                # The stack lives but would not stand or walk this time: this attempt is an error.
+                attempt = AttemptRecord(plan, None, str(exc).splitlines()[0])
+            result.attempts.append(attempt)
+            detail = f" ({attempt.error})" if attempt.error else ""
+            progress(f"  {row} attempt {plan.index}: {attempt.outcome}{detail}")
+    except StackError as exc:
+        reason = str(exc).splitlines()[0]
+        progress(f"  {row}: stack failed ({reason}); node logs in {log_dir}")
+        for plan in plans[len(result.attempts) :]:
+            result.attempts.append(AttemptRecord(plan, None, reason))
+    finally:
+        session.stop()
+    result.wall_s = time.monotonic() - started
+    return result
