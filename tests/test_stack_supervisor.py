@@ -1,7 +1,7 @@
 """The process supervisor: ros2-run lookup, parameters on the command line, environment, shutdown."""
 
 import pytest
-from solo12_sim.stack_session import StackSession
+from solo12_sim.stack_session import StackSession, parse_params
 from solo12_sim.stack_supervisor import (
     DEFAULT_DOMAIN_ID,
     DEFAULT_DOMAIN_IDS,
@@ -86,3 +86,16 @@ def test_nodes_end_on_sigint_and_a_failed_start_leaves_none(domain_id, tmp_path)
     with pytest.raises(FileNotFoundError):
         broken.start()
     assert all(p.returncode() is not None for p in broken.processes.values())
+
+
+def test_parse_params_types_and_errors():
+    params = parse_params(
+        ["sim_node.gui=true", "sim_node.seed=3", "pd_bridge_node.imu_timeout_s=0.1", "sim_node.course=x"]
+    )
+    assert params == {
+        "sim_node": {"gui": True, "seed": 3, "course": "x"},
+        "pd_bridge_node": {"imu_timeout_s": 0.1},
+    }
+    for bad in ("sim_node.gui", "gui=true", "sim.gui=true"):
+        with pytest.raises(ValueError, match="expected NODE.NAME=VALUE"):
+            parse_params([bad])

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from solo12_sim.stack_session import StackError, StackSession
+from solo12_sim.stack_session import StackError, StackSession, parse_params
 
 WALK_VX_MPS = 0.3
 CMD_PERIOD_S = 0.05
@@ -41,6 +41,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--realtime-priority", type=int, default=0, help="policy_node realtime_priority (SCHED_FIFO; 0: off)"
     )
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a temp dir)")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.NAME=VALUE",
+        help="extra node parameter, as for bringup (repeatable; the figures of record use none)",
+    )
     return parser.parse_args(argv)
 
 
@@ -51,16 +58,24 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     ticks = int(round(100 * args.duration))
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="solo12_bench_loop_"))
+    try:
+        node_params = parse_params(args.param)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    node_params.setdefault("sim_node", {})["gui"] = False
+    node_params.setdefault("policy_node", {}).update(
+        stats_window_ticks=ticks, realtime_priority=args.realtime_priority
+    )
+    if args.param:
+        print(f"extra node parameters: {' '.join(args.param)}")
     print(
         f"load average before start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} CPUs)"
     )
     session = StackSession(
         log_dir,
         policy_dir=args.policy,
-        node_params={
-            "sim_node": {"gui": False},
-            "policy_node": {"stats_window_ticks": ticks, "realtime_priority": args.realtime_priority},
-        },
+        node_params=node_params,
     )
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {log_dir}", flush=True)
     try:

@@ -31,8 +31,7 @@ from pathlib import Path
 from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
 from solo12_sim.run_metrics import RunRecord, summarise
 from solo12_sim.run_plot import write_tracking_plot
-from solo12_sim.stack_session import StackError, StackSession
-from solo12_sim.stack_supervisor import STACK_NODES
+from solo12_sim.stack_session import StackError, StackSession, parse_params
 
 RECORD_PERIOD_S = 0.02  # 50 Hz samples for the plot and the metrics
 STATUS_PERIOD_S = 0.25
@@ -150,36 +149,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def parse_params(items: list[str]) -> dict[str, dict[str, object]]:
-    """['pd_bridge_node.imu_timeout_s=0.1'] -> {'pd_bridge_node': {'imu_timeout_s': 0.1}}."""
-    nodes = [exe for _, exe in STACK_NODES]
-    params: dict[str, dict[str, object]] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        node, dot, name = key.partition(".")
-        if not (sep and dot and name) or node not in nodes:
-            raise SystemExit(
-                f"--param {item!r}: expected NODE.NAME=VALUE with NODE one of {', '.join(nodes)}"
-            )
-        value: object = text
-        if text in ("true", "false"):
-            value = text == "true"
-        else:
-            for kind in (int, float):
-                try:
-                    value = kind(text)
-                    break
-                except ValueError:
-                    continue
-        params.setdefault(node, {})[name] = value
-    return params
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     course = CmdVelCourse(args.commands, args.duration)
     out = args.out or Path.cwd() / "runs" / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
-    node_params = parse_params(args.param)
+    try:
+        node_params = parse_params(args.param)
+    except ValueError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     node_params.setdefault("sim_node", {}).setdefault("gui", not args.headless)
     session = StackSession(out / "logs", policy_dir=args.policy, course=args.course, node_params=node_params)
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {out / 'logs'}", flush=True)

@@ -17,7 +17,13 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from solo12_sim.stack_client import StackClient
-from solo12_sim.stack_supervisor import DomainClaim, StackSupervisor, ros_environment, stack_nodes
+from solo12_sim.stack_supervisor import (
+    STACK_NODES,
+    DomainClaim,
+    StackSupervisor,
+    ros_environment,
+    stack_nodes,
+)
 
 
 class StackError(RuntimeError):
@@ -161,3 +167,31 @@ class StackSession:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def parse_params(items: list[str]) -> dict[str, dict[str, object]]:
+    """['pd_bridge_node.imu_timeout_s=0.1'] -> {'pd_bridge_node': {'imu_timeout_s': 0.1}}.
+
+    Values: true/false -> bool, then int, then float, else the text. ValueError for a bad item.
+    """
+    nodes = [exe for _, exe in STACK_NODES]
+    params: dict[str, dict[str, object]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        node, dot, name = key.partition(".")
+        if not (sep and dot and name) or node not in nodes:
+            raise ValueError(
+                f"--param {item!r}: expected NODE.NAME=VALUE with NODE one of {', '.join(nodes)}"
+            )
+        value: object = text
+        if text in ("true", "false"):
+            value = text == "true"
+        else:
+            for kind in (int, float):
+                try:
+                    value = kind(text)
+                    break
+                except ValueError:
+                    continue
+        params.setdefault(node, {})[name] = value
+    return params
