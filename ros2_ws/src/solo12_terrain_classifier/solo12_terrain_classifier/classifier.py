@@ -50,9 +50,10 @@ def check_height_maps(height_maps_m: np.ndarray) -> np.ndarray:
         )
     if not np.issubdtype(maps.dtype, np.floating):
         maps = maps.astype(np.float64)
-    finite = np.isfinite(maps)
-    if not finite.all():
-        bad_rows = np.flatnonzero(~finite.all(axis=1))
+    # One reduction instead of an elementwise isfinite pass: a row sum is finite iff every
+    # value is (NaN and inf propagate; only heights near 1e38 could overflow to inf).
+    if not np.isfinite(maps.sum(axis=1)).all():
+        bad_rows = np.flatnonzero(~np.isfinite(maps).all(axis=1))
         raise ValueError(
             f"height maps contain non-finite values in {bad_rows.size} of {maps.shape[0]} maps "
             f"(first rows {bad_rows[:5].tolist()})"

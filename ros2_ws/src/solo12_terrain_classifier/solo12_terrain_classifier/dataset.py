@@ -16,9 +16,10 @@ height maps (`heightmap.sample_height_map`) at poses where a robot can be:
   axis (SOLO12 is 0.3 m wide; its base cannot come closer to a wall), yaw
   along the corridor either way +- 20 deg (training quantises headings to
   45 deg, the corridors' spacing);
-- poses within BOUNDARY_MARGIN_M of a vertex of another class are not drawn:
-  whether a base 5 cm before a corridor is already "in" it is a convention,
-  not something a classifier can be scored on;
+- poses within BOUNDARY_MARGIN_M (0.25 m, about where SOLO12's feet are) of a
+  vertex of another class are not drawn: while the robot straddles two
+  classes, which one it is "on" is a convention, not something a classifier
+  can be scored on (so transitions are outside these figures);
 - difficulty uniform in DIFFICULTY_RANGE: at difficulty 0 the smooth slope
   has zero slope, level ground the generator still labels `slope`.
 

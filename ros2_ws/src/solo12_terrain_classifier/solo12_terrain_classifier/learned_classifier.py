@@ -10,7 +10,8 @@ pickle, so no code runs on load) with
     classes         the class names, in output order (must equal TERRAIN_CLASSES)
     height_map_shape (33, 21)
     feature_clip_m, feature_scale_m   the input clip and scale used in training
-    w0, b0, w1, b1, ..., wK, bK   dense layers, ReLU between them, logits out
+    w0, b0, w1, b1, ..., wK, bK   dense layers (x @ w + b; w stored float16), ReLU
+                    between them, logits out
 """
 
 from __future__ import annotations
@@ -161,8 +162,9 @@ class LearnedClassifier:
             "feature_clip_m": np.array(self.feature_clip_m),
             "feature_scale_m": np.array(self.feature_scale_m),
         }
+        # Weight matrices as float16 halve the file (the logits move by ~1e-3); biases stay float32.
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            arrays[f"w{i}"], arrays[f"b{i}"] = w, b
+            arrays[f"w{i}"], arrays[f"b{i}"] = w.astype(np.float16), b
         for key, value in metadata.items():
             arrays[f"meta_{key}"] = np.array(str(value))
         Path(path).parent.mkdir(parents=True, exist_ok=True)

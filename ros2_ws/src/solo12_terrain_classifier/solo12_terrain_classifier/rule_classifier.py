@@ -4,13 +4,14 @@ Trench and bridge follow the paper (Fig. 4): compare the mean heights of the
 two longitudinal side stripes (|y| >= 0.2 m) with the middle stripe
 (|y| <= 0.15 m). Trench when *both* sides stand well above the middle, bridge
 when the middle stands well above *both* sides; the paper code's thresholds
-work out to about 0.12 m and 0.3 m on mean heights. Requiring both sides (not
-their average) keeps a single wall or a step seen side-on from reading as a
-trench. The stripes are averaged over the rows near the base
-(|x| <= x_window_m), so the label flips as the base, not the map's front edge,
-enters the corridor.
+work out to about 0.12 m and 0.3 m on mean heights (here 0.25 m and 0.3 m, see
+RuleThresholds). Requiring both sides (not their average) keeps a single wall
+or a step seen side-on from reading as a trench. The stripes are averaged over
+the rows near the base (|x| <= x_window_m), so the label flips as the base,
+not the map's front edge, enters the corridor. Every other feature uses the
+same rows.
 
-The other classes come from a plane fit z = a + b x + c y of the whole map:
+The other classes come from a plane fit z = a + b x + c y of those rows:
 - stairs: the height changes in discrete jumps (most neighbour differences of
   the map are ~0, several are large), the jumps mostly share one sign (a
   flight goes one way) and there are several per metre (steps, not the edge
@@ -36,20 +37,29 @@ GRID_STEP_M = float(HEIGHT_MAP_X_M[1] - HEIGHT_MAP_X_M[0])  # 0.05 m
 
 @dataclass(frozen=True)
 class RuleThresholds:
-    """Thresholds of the rule (m unless named otherwise); tuned on generated maps."""
+    """Thresholds of the rule (m unless named otherwise).
+
+    Tuned on generated maps (dataset.py, seeds 4242/4343, never the evaluation's): a grid
+    search for the best minimum recall on clean maps with trench and bridge recall and
+    precision >= 0.97. The paper code's trench threshold (~0.12 m) lets stepping stones
+    (1 m pits between stones) read as trenches (trench precision 0.97); the generator's
+    trench walls give >= 0.34 m in 99 % of corridor poses, so 0.25 m keeps recall at 1.0
+    and lifts precision to 0.996. The bridge threshold stays at the paper's 0.3 m
+    (bridge maps >= 0.6 m, nothing else above 0.22 m).
+    """
 
     side_min_abs_y_m: float = 0.2  # side stripes |y| >= this (paper)
     middle_max_abs_y_m: float = 0.15  # middle stripe |y| <= this (paper)
-    x_window_m: float = 0.4  # stripes averaged over rows |x| <= this
-    trench_wall_m: float = 0.12  # min(side means) - middle mean above this -> trench
-    bridge_drop_m: float = 0.3  # middle mean - max(side means) above this -> bridge
-    slope_min_gradient: float = 0.06  # |grad z| of the plane fit (m/m, ~3.4 deg) for a slope
-    smooth_residual_rms_m: float = 0.012  # plane-fit residual RMS below this: smooth surface
+    x_window_m: float = 0.4  # every feature uses only rows |x| <= this (the body's length)
+    trench_wall_m: float = 0.25  # min(side means) - middle mean above this -> trench (paper ~0.12)
+    bridge_drop_m: float = 0.3  # middle mean - max(side means) above this -> bridge (paper ~0.3)
+    slope_min_gradient: float = 0.045  # |grad z| of the plane fit (m/m, ~2.6 deg) for a slope
+    smooth_residual_rms_m: float = 0.004  # plane-fit residual RMS below this: smooth surface
     jump_m: float = 0.025  # a neighbour difference above this is a jump (step edge)
     flat_step_m: float = 0.006  # a neighbour difference below this is "no change" (a tread)
-    stairs_min_tread_fraction: float = 0.6  # share of neighbour differences that are treads
+    stairs_min_tread_fraction: float = 0.5  # share of neighbour differences that are treads
     stairs_min_monotony: float = 0.8  # net rise / total variation along the flight's axis
-    stairs_min_jumps_per_m: float = 1.5  # step edges crossed per metre along that axis
+    stairs_min_jumps_per_m: float = 2.5  # step edges crossed per metre along that axis
     rough_residual_rms_m: float = 0.02  # residual RMS above this -> rough (if not stairs)
 
 

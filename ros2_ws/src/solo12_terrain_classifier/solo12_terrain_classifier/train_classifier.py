@@ -37,7 +37,7 @@ from solo12_terrain_classifier.learned_classifier import (
 # Dataset seeds: training and validation here; evaluate.py draws its held-out maps from others.
 TRAIN_SEED = 1000
 VALIDATION_SEED = 2000
-HIDDEN_SIZES = (32, 32)
+HIDDEN_SIZES = (64, 32)
 NOISY_FRACTION = 0.5  # share of each batch that gets height noise
 
 
@@ -146,8 +146,8 @@ def train(maps_per_class: int, epochs: int, seed: int, out: Path, batch_size: in
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--maps-per-class", type=int, default=8000, help="training maps per class")
-    parser.add_argument("--epochs", type=int, default=20)
+    parser.add_argument("--maps-per-class", type=int, default=10000, help="training maps per class")
+    parser.add_argument("--epochs", type=int, default=24)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS_PATH, help="weights file to write")
     args = parser.parse_args(argv)
