@@ -26,6 +26,7 @@ from pathlib import Path
 
 from solo12_policy.bundle import BundleError, load_bundle
 
+from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
 from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
 
 WITHOUT_PREFERENCE = ("solo12_baseline", "solo12_flat")
@@ -52,7 +53,7 @@ def check_bundle(path: Path, wants_heights: bool) -> str:
     return ""
 
 
-def record_run(policy: Path, course: str, commands: str, duration_s: float, log_dir: Path):
+def record_run(policy: Path, course: str, commands: str, duration_s: float, log_dir: Path, node_params=None):
     """Drive the stack through the cmd_vel script; returns (RunRecord, loop Hz, '' or why it stopped)."""
     from solo12_sim.bringup import StatusLine, drive_course
     from solo12_sim.cmd_vel_courses import CmdVelCourse
@@ -61,7 +62,10 @@ def record_run(policy: Path, course: str, commands: str, duration_s: float, log_
 
     script = CmdVelCourse(commands, duration_s)
     session = StackSession(
-        log_dir, policy_dir=str(policy), course=course, node_params={"sim_node": {"gui": False}}
+        log_dir,
+        policy_dir=str(policy),
+        course=course,
+        node_params=merge_node_params({"sim_node": {"gui": False}}, node_params or {}),
     )
     record = RunRecord()
     try:
@@ -84,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--commands", default="yaw", help="cmd_vel script of solo12_sim.cmd_vel_courses")
     p.add_argument("--duration", type=float, default=30.0, help="script length (s)")
     p.add_argument("--out", type=Path, default=REPORTS_DIR)
+    add_node_param_option(p)
     args = p.parse_args(argv)
+    try:
+        node_params = node_params_from_args(args.node_param)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     from solo12_sim.run_metrics import summarise
     from solo12_sim.run_plot import write_tracking_plot
     from solo12_sim.stack_session import StackError
@@ -110,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{label}: {policy} on {args.course}, cmd_vel script {args.commands!r}", flush=True)
         try:
             record, loop_hz, stopped = record_run(
-                policy, args.course, args.commands, args.duration, log_root / panel
+                policy, args.course, args.commands, args.duration, log_root / panel, node_params
             )
         except StackError as exc:
             notes.append(f"- {label}: `{policy}`: stack failed ({exc}): not plotted")
@@ -135,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         "Fig. 5 (fig5_yaw_*.png)",
         provenance_lines()
         + [f"- course `{args.course}`, cmd_vel script `{args.commands}` over {args.duration:g} s; no seeds"]
+        + [f"- node parameters beyond the defaults: {node_params or 'none'}"]
         + notes,
         readme=args.out / "README.md",
     )

@@ -34,6 +34,7 @@ from evaluation.paper_reference import (
     VARIANTS,
 )
 from evaluation.protocol import DEFAULT_SEED
+from evaluation.pybullet_runner import add_node_param_option, node_params_from_args
 from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
 from evaluation.results import RowResult
 from evaluation.table_iv import SIMS, evaluate_bundle
@@ -150,16 +151,28 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--no-extras", action="store_true", help="only the three ablation bundles")
     p.add_argument("--keep-existing", action="store_true", help="keep other sims' results from table_iv.json")
     p.add_argument("--out", type=Path, default=REPORTS_DIR)
+    add_node_param_option(p)
     return p.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    try:
+        node_params = node_params_from_args(args.node_param)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     bundles = {v: getattr(args, v) for v in VARIANTS}
     if not args.no_extras:
         bundles.update(extra_bundles(bundles))
     json_path = args.out / "table_iv.json"
-    results = {"attempts": args.attempts, "seed": args.seed, "rows": list(args.rows), "sims": {}}
+    results = {
+        "attempts": args.attempts,
+        "seed": args.seed,
+        "rows": list(args.rows),
+        "sims": {},
+        "pybullet_node_params": node_params,
+    }
     if args.keep_existing and json_path.is_file():
         previous = json.loads(json_path.read_text())
         if (previous.get("attempts"), previous.get("seed")) == (args.attempts, args.seed):
@@ -184,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.attempts,
                     args.seed,
                     progress=lambda line: print(line, flush=True),
+                    node_params=node_params if sim == "pybullet" else None,
                 )
                 entry["rows"] = {r.row: r.to_json() for r in rows}
             columns[name] = entry
@@ -198,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
         "Table IV (table_iv.md, table_iv.json)",
         provenance
         + [f"- attempts per row: {args.attempts}; rows: {', '.join(results['rows'])}"]
+        + [f"- PyBullet stack node parameters beyond the defaults: {node_params or 'none'}"]
         + [f"- {SIM_LABELS[s]}: " + ", ".join(f"{n} {st}" for n, st in c.items()) for s, c in ran.items()],
         readme=args.out / "README.md",
     )

@@ -100,6 +100,25 @@ def parse_node_param(text: str) -> tuple[str, str, object]:
     return node, name, value
 
 
+def node_params_from_args(items: list[str]) -> dict[str, dict[str, object]]:
+    """Repeated --node-param NODE:NAME=VALUE options as {node: {name: value}}."""
+    params: dict[str, dict[str, object]] = {}
+    for item in items:
+        node, name, value = parse_node_param(item)
+        params.setdefault(node, {})[name] = value
+    return params
+
+
+def add_node_param_option(parser) -> None:
+    parser.add_argument(
+        "--node-param",
+        action="append",
+        default=[],
+        metavar="NODE:NAME=VALUE",
+        help="PyBullet stack: extra node parameter (repeatable); recorded with the results",
+    )
+
+
 def _prepare_attempt(session) -> None:
     """Damp, teleport to the start, stand up from there, walk: every attempt starts alike."""
     from solo12_sim.stack_session import StackError

@@ -27,6 +27,7 @@ from solo12_terrain_classifier.courses import load_course
 
 from evaluation.paper_reference import ROWS_BY_KEY, TABLE_IV_ROWS
 from evaluation.protocol import DEFAULT_SEED, plan_attempts
+from evaluation.pybullet_runner import add_node_param_option, node_params_from_args
 from evaluation.results import RowResult, summary_line
 
 SIMS = ("mujoco", "pybullet")
@@ -75,16 +76,6 @@ def evaluate_bundle(
     return results
 
 
-def node_params_from_args(items: list[str]) -> dict[str, dict[str, object]]:
-    from evaluation.pybullet_runner import parse_node_param
-
-    params: dict[str, dict[str, object]] = {}
-    for item in items:
-        node, name, value = parse_node_param(item)
-        params.setdefault(node, {})[name] = value
-    return params
-
-
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="evaluation.table_iv", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -98,13 +89,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--max-time-s", type=float, default=None, help="cap on every time limit (smoke runs)")
     p.add_argument("--log-dir", type=Path, default=None, help="PyBullet node logs (default: temp dirs)")
     p.add_argument("--json", type=Path, default=None, help="also write the per-attempt results here")
-    p.add_argument(
-        "--node-param",
-        action="append",
-        default=[],
-        metavar="NODE:NAME=VALUE",
-        help="PyBullet stack: extra node parameter (repeatable), printed with the results",
-    )
+    add_node_param_option(p)
     return p.parse_args(argv)
 
 

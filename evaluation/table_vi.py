@@ -33,6 +33,7 @@ from pathlib import Path
 from solo12_description import constants as C
 
 from evaluation.paper_reference import TABLE_VI_PAPER
+from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
 from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
 
 WALK_VX_MPS = 0.3
@@ -93,14 +94,18 @@ def aggregate(runs: list[RunTiming]) -> dict[str, tuple[float, float, float, flo
     return {"average": average, "worst": worst}
 
 
-def measure_run(policy_dir: str, duration_s: float, log_dir: Path) -> RunTiming:
+def measure_run(
+    policy_dir: str, duration_s: float, log_dir: Path, node_params: dict[str, dict[str, object]] | None = None
+) -> RunTiming:
     from solo12_sim.stack_session import StackSession
 
     ticks = int(round(C.POLICY_RATE_HZ * duration_s))
     session = StackSession(
         log_dir,
         policy_dir=policy_dir,
-        node_params={"sim_node": {"gui": False}, "policy_node": {"stats_window_ticks": ticks}},
+        node_params=merge_node_params(
+            {"sim_node": {"gui": False}, "policy_node": {"stats_window_ticks": ticks}}, node_params or {}
+        ),
     )
     try:
         session.start()
@@ -175,7 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=5)
     p.add_argument("--duration", type=float, default=5.0, help="walking time per run (s)")
     p.add_argument("--out", type=Path, default=REPORTS_DIR)
+    add_node_param_option(p)
     args = p.parse_args(argv)
+    try:
+        node_params = node_params_from_args(args.node_param)
+    except ValueError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
     policy = args.policy or default_policy()
     if policy is None or not policy.is_dir():
         print(f"no policy bundle to time (looked for {args.policy or POLICY_PREFERENCE})", file=sys.stderr)
@@ -191,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     runs = []
     for k in range(args.runs):
         try:
-            timing = measure_run(str(policy), args.duration, log_root / f"run{k + 1}")
+            timing = measure_run(str(policy), args.duration, log_root / f"run{k + 1}", node_params)
         except (StackError, ValueError) as exc:
             print(f"run {k + 1} failed: {exc} (node logs in {log_root / f'run{k + 1}'})", file=sys.stderr)
             return 1
@@ -207,7 +218,9 @@ def main(argv: list[str] | None = None) -> int:
     update_section(
         "table_vi",
         "Table VI (table_vi.md)",
-        provenance + [f"- policy: `{policy}`; {args.runs} runs x {args.duration:g} s; no random seeds"],
+        provenance
+        + [f"- policy: `{policy}`; {args.runs} runs x {args.duration:g} s; no random seeds"]
+        + [f"- node parameters beyond the defaults: {node_params or 'none'}"],
         readme=args.out / "README.md",
     )
     agg = aggregate(runs)
