@@ -27,7 +27,7 @@ from pathlib import Path
 from solo12_policy.bundle import BundleError, load_bundle
 
 from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
+from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
 
 WITHOUT_PREFERENCE = ("solo12_baseline", "solo12_flat")
 WITH_PREFERENCE = ("solo12_adaptive", "solo12_heightmap", "solo12_rough")
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         problem = check_bundle(policy, wants_heights=panel == "with")
         if problem:
-            notes.append(f"- {label}: `{policy}` {problem}: not plotted")
+            notes.append(f"- {label}: `{relative(policy)}` {problem}: not plotted")
             print(notes[-1], flush=True)
             continue
         print(f"{label}: {policy} on {args.course}, cmd_vel script {args.commands!r}", flush=True)
@@ -123,19 +123,19 @@ def main(argv: list[str] | None = None) -> int:
                 policy, args.course, args.commands, args.duration, log_root / panel, node_params
             )
         except StackError as exc:
-            notes.append(f"- {label}: `{policy}`: stack failed ({exc}): not plotted")
+            notes.append(f"- {label}: `{relative(policy)}`: stack failed ({exc}): not plotted")
             print(notes[-1], file=sys.stderr, flush=True)
             exit_code = 1
             continue
         if len(record) < 2:
-            notes.append(f"- {label}: `{policy}`: no samples recorded: not plotted")
+            notes.append(f"- {label}: `{relative(policy)}`: no samples recorded: not plotted")
             continue
         png = args.out / f"fig5_yaw_{PANELS[panel]}.png"
         write_tracking_plot(record, png, title=f"Fig. 5 {label}: {policy.name} on {args.course} (PyBullet)")
         summary = summarise(record, loop_hz)
         errors[panel] = summary.yaw_err_radps
         notes.append(
-            f"- {label}: `{policy}` -> `{png.name}`: yaw_err_radps={summary.yaw_err_radps:.3f} "
+            f"- {label}: `{relative(policy)}` -> `{png.name}`: yaw_err_radps={summary.yaw_err_radps:.3f} "
             f"falls={summary.falls} loop_hz={loop_hz:.1f}"
             + (f"; stopped early: {stopped}" if stopped else "")
         )

@@ -35,7 +35,7 @@ from evaluation.paper_reference import (
 )
 from evaluation.protocol import DEFAULT_SEED
 from evaluation.pybullet_runner import add_node_param_option, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
+from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
 from evaluation.results import RowResult
 from evaluation.table_iv import SIMS, evaluate_bundle
 
@@ -186,8 +186,8 @@ def main(argv: list[str] | None = None) -> int:
         columns = {}
         for name, path in bundles.items():
             status, reason = bundle_status(path)
-            entry = {"policy": str(path), "status": status, "reason": reason, "rows": {}}
-            print(f"[{sim}] {name}: {path} ({status}{': ' + reason if reason else ''})", flush=True)
+            entry = {"policy": relative(path), "status": status, "reason": reason, "rows": {}}
+            print(f"[{sim}] {name}: {relative(path)} ({status}{': ' + reason if reason else ''})", flush=True)
             if status == "ok":
                 entry["training"] = training_note(path)
                 rows = evaluate_bundle(

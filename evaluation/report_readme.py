@@ -29,7 +29,7 @@ _SECTION = re.compile(r"<!-- section:(\w+) -->\n(.*?)<!-- end:\1 -->\n?", re.S)
 
 
 def git_commit() -> str:
-    """HEAD commit, with '+uncommitted' when tracked files differ from it."""
+    """HEAD commit, with a note when tracked files differ from it."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -49,12 +49,29 @@ def git_commit() -> str:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return head + ("+uncommitted" if dirty else "")
+    return head + (" (+ uncommitted changes in tracked files)" if dirty else "")
+
+
+def command_line(argv: list[str]) -> str:
+    """argv as typed: `python -m evaluation.x ...` for a module run with -m (argv[0] is its file)."""
+    args = list(argv)
+    if args:
+        first = Path(args[0]).resolve()
+        if first.suffix == ".py" and first.is_relative_to(REPO_ROOT):
+            module = ".".join(first.relative_to(REPO_ROOT).with_suffix("").parts)
+            args[0:1] = ["python", "-m", module]
+    return " ".join(shlex.quote(a) for a in args)
+
+
+def relative(path: str | Path) -> str:
+    """A path relative to the repository where it lies inside it (reports stay machine-neutral)."""
+    resolved = Path(path).resolve()
+    return str(resolved.relative_to(REPO_ROOT)) if resolved.is_relative_to(REPO_ROOT) else str(path)
 
 
 def provenance_lines(argv: list[str] | None = None, seeds: str = "") -> list[str]:
     """Command line, commit, date, load: the lines every section starts with."""
-    command = " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv))
+    command = command_line(argv if argv is not None else sys.argv)
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     lines = [
         f"- command: `{command}`",

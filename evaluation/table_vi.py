@@ -34,7 +34,7 @@ from solo12_description import constants as C
 
 from evaluation.paper_reference import TABLE_VI_PAPER
 from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, update_section
+from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
 
 WALK_VX_MPS = 0.3
 CMD_PERIOD_S = 0.05
@@ -214,12 +214,12 @@ def main(argv: list[str] | None = None) -> int:
         )
     provenance = provenance_lines()
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "table_vi.md").write_text(render_markdown(str(policy), runs, args.duration, provenance))
+    (args.out / "table_vi.md").write_text(render_markdown(relative(policy), runs, args.duration, provenance))
     update_section(
         "table_vi",
         "Table VI (table_vi.md)",
         provenance
-        + [f"- policy: `{policy}`; {args.runs} runs x {args.duration:g} s; no random seeds"]
+        + [f"- policy: `{relative(policy)}`; {args.runs} runs x {args.duration:g} s; no random seeds"]
         + [f"- node parameters beyond the defaults: {node_params or 'none'}"],
         readme=args.out / "README.md",
     )

@@ -148,3 +148,12 @@ def test_node_parameters_from_the_command_line():
         {"sim_node": {"gui": False}}, {"sim_node": {"seed": 3}, "policy_node": {"x": 1}}
     )
     assert merged == {"sim_node": {"gui": False, "seed": 3}, "policy_node": {"x": 1}}
+
+
+def test_readme_command_line_reads_as_typed():
+    from evaluation.report_readme import REPO_ROOT, command_line, relative
+
+    argv = [str(REPO_ROOT / "evaluation" / "make_tables.py"), "--sims", "mujoco", "--rows", "all but"]
+    assert command_line(argv) == "python -m evaluation.make_tables --sims mujoco --rows 'all but'"
+    assert relative(REPO_ROOT / "policies" / "solo12_flat") == "policies/solo12_flat"
+    assert relative("/elsewhere/bundle") == "/elsewhere/bundle"
