@@ -17,7 +17,7 @@ TASK ?= flat
 POLICY ?= policies/solo12_flat
 SIM ?= mujoco
 
-.PHONY: setup demo test lint train bench-model bench-train bench-policy bench-loop bench-heightmap \
+.PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-heightmap \
 	eval eval-mujoco eval-classifier eval-table clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
@@ -58,6 +58,9 @@ bench-heightmap: setup
 
 bench-model: setup
 	$(PY) -m solo12_description.measure $(ARGS)
+
+bench-sim: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.bench_sim $(ARGS)
 
 bench-train: setup
 	$(PY) -m training.bench_train $(ARGS)

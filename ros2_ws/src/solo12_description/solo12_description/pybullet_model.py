@@ -121,7 +121,7 @@ class Solo12PyBullet:
 def _write_urdf_file() -> str:
     handle, path = tempfile.mkstemp(prefix="solo12_", suffix=".urdf")
     with os.fdopen(handle, "w") as f:
-        f.write(solo12_urdf_text(sphere_feet=True))
+        f.write(solo12_urdf_text(sphere_feet=True, capsule_shanks=True))
     return path
 
 

@@ -104,8 +104,46 @@ def _sphere_feet(robot: ET.Element) -> None:
         ET.SubElement(geometry, "sphere", radius=repr(float(C.FOOT_RADIUS_M)))
 
 
-def solo12_urdf_tree(sphere_feet: bool = True, share_dir: Path | None = None) -> ET.ElementTree:
-    """The edited URDF as an ElementTree (see module docstring)."""
+# Shank (lower leg) collision as a capsule for PyBullet: along the leg from the
+# knee to just above the foot sphere. PyBullet collides the shank meshes with a
+# heightfield at 1.7-6.8 ms a step (they sit 4 mm above the ground when
+# standing); the capsule costs a fraction of that and the foot sphere still
+# makes every ground contact of a standing or walking leg.
+SHANK_CAPSULE_RADIUS_M = 0.010
+SHANK_CAPSULE_TOP_Z_M = -0.015  # below the knee axis, in the shank frame
+SHANK_CAPSULE_BOTTOM_Z_M = -0.135  # the foot sphere's top is at -0.144
+
+
+def _capsule_shanks(robot: ET.Element) -> None:
+    links = {link.get("name"): link for link in robot.findall("link")}
+    ankles = {
+        j.find("parent").get("link"): j
+        for j in robot.findall("joint")
+        if j.get("name", "").endswith("_ANKLE")
+    }
+    for shank in C.SHANK_LINKS:
+        link = links.get(shank)
+        if link is None or shank not in ankles:
+            raise RobotModelNotFound(
+                f"the SOLO12 URDF lacks link {shank} or its ankle; reinstall: {INSTALL_HINT}"
+            )
+        # The shank's lateral offset is the ankle joint's y (0.008 m on the left legs, mirrored on the right).
+        ankle_y = float(ankles[shank].find("origin").get("xyz").split()[1])
+        for collision in link.findall("collision"):
+            link.remove(collision)
+        length = SHANK_CAPSULE_TOP_Z_M - SHANK_CAPSULE_BOTTOM_Z_M
+        centre_z = 0.5 * (SHANK_CAPSULE_TOP_Z_M + SHANK_CAPSULE_BOTTOM_Z_M)
+        collision = ET.SubElement(link, "collision", name=shank)
+        ET.SubElement(collision, "origin", xyz=f"0 {ankle_y!r} {centre_z!r}", rpy="0 0 0")
+        geometry = ET.SubElement(collision, "geometry")
+        # PyBullet's URDF capsule: axis along z, `length` of the cylindrical part.
+        ET.SubElement(geometry, "capsule", radius=repr(SHANK_CAPSULE_RADIUS_M), length=repr(length))
+
+
+def solo12_urdf_tree(
+    sphere_feet: bool = True, share_dir: Path | None = None, capsule_shanks: bool = False
+) -> ET.ElementTree:
+    """The edited URDF as an ElementTree (see module docstring); capsule shanks are PyBullet-only."""
     share = example_robot_data_share(share_dir)
     tree = ET.parse(solo12_urdf_path(share))
     robot = tree.getroot()
@@ -114,10 +152,14 @@ def solo12_urdf_tree(sphere_feet: bool = True, share_dir: Path | None = None) ->
     _set_joint_limits(robot)
     if sphere_feet:
         _sphere_feet(robot)
+    if capsule_shanks:
+        _capsule_shanks(robot)
     return tree
 
 
-def solo12_urdf_text(sphere_feet: bool = True, share_dir: Path | None = None) -> str:
+def solo12_urdf_text(
+    sphere_feet: bool = True, share_dir: Path | None = None, capsule_shanks: bool = False
+) -> str:
     """The SOLO12 URDF with real joint limits, absolute mesh paths and (by default) sphere feet."""
-    tree = solo12_urdf_tree(sphere_feet=sphere_feet, share_dir=share_dir)
+    tree = solo12_urdf_tree(sphere_feet=sphere_feet, share_dir=share_dir, capsule_shanks=capsule_shanks)
     return ET.tostring(tree.getroot(), encoding="unicode", xml_declaration=True)
