@@ -11,7 +11,10 @@ Optionally the thread asks for SCHED_FIFO at `realtime_priority` (Linux; needs
 root or CAP_SYS_NICE / an rtprio limit): the loop then preempts the ordinary
 load of a shared machine. It costs little (one step of ~0.1-0.5 ms per 10 ms)
 and the kernel's RT throttling still bounds it. Without permission the loop
-runs at normal priority and says so (`realtime` stays False).
+runs at normal priority and says so (`realtime` stays False). Measured with
+`make bench-loop` on the loaded 2-core machine (load average ~9), SCHED_FIFO 20
+vs normal: loop rate 97.7 vs 85.7 Hz and 95.2 vs 91.9 Hz, period error median
+0.13 vs 0.94 ms and 0.17 vs 1.05 ms; the worst stalls (the whole machine) remain.
 
 Phase lock (optional): `step` may return a phase error in seconds (positive: this
 tick came later than the step would like, e.g. long after the sensor message it

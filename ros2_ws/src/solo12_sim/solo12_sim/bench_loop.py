@@ -1,6 +1,6 @@
 """`make bench-loop`: the policy node's 100 Hz loop while the whole stack runs and walks.
 
-    python -m solo12_sim.bench_loop [--duration S] [--policy DIR] [--realtime-priority N]
+    python -m solo12_sim.bench_loop [--duration S] [--policy DIR] [--realtime-priority N] [--param N.K=V]
 
 Starts the five nodes headless (stack_session), stands up, walks forward at
 0.3 m/s for --duration s (default 20) and reads the policy node's own
@@ -38,7 +38,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=float, default=20.0, help="walking time measured (s)")
     parser.add_argument("--policy", default=None, help="policy bundle dir (default: the shipped one)")
     parser.add_argument(
-        "--realtime-priority", type=int, default=0, help="policy_node realtime_priority (SCHED_FIFO; 0: off)"
+        "--realtime-priority",
+        type=int,
+        default=None,
+        help="policy_node realtime_priority (SCHED_FIFO; 0: off; default: the node's, 20)",
     )
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a temp dir)")
     parser.add_argument(
@@ -64,9 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         print(exc, file=sys.stderr)
         return 2
     node_params.setdefault("sim_node", {})["gui"] = False
-    node_params.setdefault("policy_node", {}).update(
-        stats_window_ticks=ticks, realtime_priority=args.realtime_priority
-    )
+    node_params.setdefault("policy_node", {})["stats_window_ticks"] = ticks
+    if args.realtime_priority is not None:
+        node_params["policy_node"]["realtime_priority"] = args.realtime_priority
     if args.param:
         print(f"extra node parameters: {' '.join(args.param)}")
     print(
