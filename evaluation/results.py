@@ -49,13 +49,16 @@ class RowResult:
         counts = self.outcome_counts()
         times = [a.result.time_to_goal_s for a in self.attempts if a.outcome == "success"]
         mean_time = f"{sum(times) / len(times):.1f}" if times else "nan"
+        finals = [a.result.final_distance_to_goal_m for a in self.attempts if a.result is not None]
+        mean_final = f"{sum(finals) / len(finals):.2f}" if finals else "nan"
         errors = [a.error for a in self.attempts if a.error]
         tail = f" first_error={errors[0]!r}" if errors else ""
         return (
             f"row={self.row} course={self.course} success={self.success_rate:.2f} "
             f"({self.successes}/{len(self.attempts)}) "
             + " ".join(f"{k}={v}" for k, v in counts.items())
-            + f" mean_time_to_goal_s={mean_time} wall_s={self.wall_s:.0f}{tail}"
+            + f" mean_time_to_goal_s={mean_time} mean_final_distance_m={mean_final}"
+            + f" wall_s={self.wall_s:.0f}{tail}"
         )
 
     def to_json(self) -> dict:
