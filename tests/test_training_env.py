@@ -73,6 +73,15 @@ def test_time_out_is_not_a_termination():
     env.close()
 
 
+def test_random_initial_episode_lengths_reach_the_env():
+    env = small_env(episode_length_s=0.05)
+    env.episode_length_buf = torch.tensor([4, 0, 0, 0])  # what init_at_random_ep_len does
+    _, _, dones, extras = env.step(torch.zeros(4, 12))
+    assert dones.tolist() == [1, 0, 0, 0] and bool(extras["time_outs"][0])
+    assert env.episode_length_buf.tolist() == [0, 1, 1, 1]
+    env.close()
+
+
 def test_upside_down_base_terminates_without_time_out():
     env = small_env(randomisation=RandomisationConfig(enabled=False))
     qpos = np.zeros((1, 19))

@@ -64,7 +64,6 @@ class Solo12Env(VecEnv):
         self.uses_heights = "heights" in self.obs_terms
         self.num_obs = obs_spec.obs_size(self.obs_terms)
         n = cfg.num_envs
-        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self._episode_step = np.zeros(n, dtype=np.int64)
         self.actions = np.zeros((n, C.NUM_JOINTS))
         self.q_target = np.tile(C.NOMINAL_JOINT_POS, (n, 1))
@@ -80,6 +79,17 @@ class Solo12Env(VecEnv):
         self._obs = self._observe()
 
     # --- VecEnv -----------------------------------------------------------------------------------
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Steps into the episode per env (a view of the env's own counter)."""
+        return torch.from_numpy(self._episode_step)
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        # OnPolicyRunner.learn(init_at_random_ep_len=True) assigns random lengths here, so that
+        # time-outs and command resampling of the envs do not happen all in the same step.
+        self._episode_step[:] = np.asarray(value.cpu().numpy(), dtype=np.int64)
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -168,7 +178,6 @@ class Solo12Env(VecEnv):
         if len(push_ids):
             self.backend.add_base_velocity(push_ids, self.pushes.sample(len(push_ids)))
 
-        self.episode_length_buf = torch.from_numpy(self._episode_step.copy())
         self._obs = self._observe(heights if not len(done_ids) else None)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~terminated), "log": log}
         rew = torch.from_numpy(reward.astype(np.float32))
