@@ -55,7 +55,7 @@ def check_bundle(path: Path, wants_heights: bool) -> str:
 
 def record_run(policy: Path, course: str, commands: str, duration_s: float, log_dir: Path, node_params=None):
     """Drive the stack through the cmd_vel script; returns (RunRecord, loop Hz, '' or why it stopped)."""
-    from solo12_sim.bringup import StatusLine, drive_course
+    from solo12_sim.bringup import StatusLine, drive_course, targets_rate_hz
     from solo12_sim.cmd_vel_courses import CmdVelCourse
     from solo12_sim.run_metrics import RunRecord
     from solo12_sim.stack_session import StackSession
@@ -71,8 +71,9 @@ def record_run(policy: Path, course: str, commands: str, duration_s: float, log_
     try:
         session.start()
         session.stand_up_and_walk()
-        stopped = drive_course(session, script, record, StatusLine())
-        loop_hz = session.require_client().target_rate_hz(2.0)
+        window: list[float] = []  # [start, end] of the script, monotonic s
+        stopped = drive_course(session, script, record, StatusLine(), window)
+        loop_hz = targets_rate_hz(session, window)
     finally:
         session.stop()
     return record, loop_hz, stopped
