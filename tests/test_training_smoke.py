@@ -27,3 +27,33 @@ def test_two_iteration_training_exports_loadable_bundle(tmp_path):
     # Checkpoints and TensorBoard logs went to the log root.
     assert list((tmp_path / "logs" / "flat").glob("*/model_*.pt"))
     assert list((tmp_path / "logs" / "flat").glob("*/events.out.tfevents.*"))
+
+
+def test_exported_bundle_acts_like_the_rsl_rl_actor(tmp_path):
+    import contextlib
+    import dataclasses
+    import io
+
+    import torch
+
+    from training.env import Solo12Env
+    from training.export import export_actor
+    from training.tasks import get_task
+    from training.train import make_runner
+
+    task = get_task("flat", num_envs=4, nthread=1)
+    env = Solo12Env(task.env)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = make_runner(dataclasses.replace(task), env, None, None)
+    actor = runner.alg.get_policy()
+    # Give the normaliser non-trivial statistics, as training does.
+    actor.train()
+    actor.update_normalization(env.get_observations().apply(lambda x: x * 3.0 + 1.0))
+    actor.eval()
+    path = export_actor(actor, tmp_path / "b", task.env.obs_terms, {"task": "flat"})
+    bundle = load_bundle(path)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        expected = actor(obs).numpy()
+    np.testing.assert_allclose(bundle.act(obs["policy"].numpy()), expected, rtol=1e-4, atol=1e-5)
+    env.close()
