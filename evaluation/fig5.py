@@ -27,7 +27,14 @@ from pathlib import Path
 from solo12_policy.bundle import BundleError, load_bundle
 
 from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
+from evaluation.report_readme import (
+    REPO_ROOT,
+    REPORTS_DIR,
+    invocation,
+    provenance_lines,
+    relative,
+    update_section,
+)
 
 WITHOUT_PREFERENCE = ("solo12_baseline", "solo12_flat")
 WITH_PREFERENCE = ("solo12_adaptive", "solo12_heightmap", "solo12_rough")
@@ -144,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     update_section(
         "fig5",
         "Fig. 5 (fig5_yaw_*.png)",
-        provenance_lines()
+        provenance_lines(invocation("evaluation.fig5", argv))
         + [f"- course `{args.course}`, cmd_vel script `{args.commands}` over {args.duration:g} s; no seeds"]
         + [f"- node parameters beyond the defaults: {node_params or 'none'}"]
         + notes,

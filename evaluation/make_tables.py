@@ -35,7 +35,14 @@ from evaluation.paper_reference import (
 )
 from evaluation.protocol import DEFAULT_SEED
 from evaluation.pybullet_runner import add_node_param_option, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
+from evaluation.report_readme import (
+    REPO_ROOT,
+    REPORTS_DIR,
+    invocation,
+    provenance_lines,
+    relative,
+    update_section,
+)
 from evaluation.results import RowResult
 from evaluation.table_iv import SIMS, evaluate_bundle
 
@@ -204,7 +211,10 @@ def main(argv: list[str] | None = None) -> int:
         results["sims"][sim] = columns
     args.out.mkdir(parents=True, exist_ok=True)
     json_path.write_text(json.dumps(results, indent=1) + "\n")
-    provenance = provenance_lines(seeds=f"attempt variations seed {args.seed} (evaluation.protocol)")
+    provenance = provenance_lines(
+        invocation("evaluation.make_tables", argv),
+        seeds=f"attempt variations seed {args.seed} (evaluation.protocol)",
+    )
     (args.out / "table_iv.md").write_text(render_markdown(results, args, provenance))
     ran = {s: {n: e["status"] for n, e in c.items()} for s, c in results["sims"].items()}
     update_section(

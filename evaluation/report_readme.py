@@ -69,6 +69,11 @@ def relative(path: str | Path) -> str:
     return str(resolved.relative_to(REPO_ROOT)) if resolved.is_relative_to(REPO_ROOT) else str(path)
 
 
+def invocation(module: str, argv: list[str] | None) -> list[str]:
+    """The command line of a report command: its own argv when main() got one, else sys.argv."""
+    return ["python", "-m", module, *argv] if argv is not None else list(sys.argv)
+
+
 def provenance_lines(argv: list[str] | None = None, seeds: str = "") -> list[str]:
     """Command line, commit, date, load: the lines every section starts with."""
     command = command_line(argv if argv is not None else sys.argv)

@@ -34,7 +34,14 @@ from solo12_description import constants as C
 
 from evaluation.paper_reference import TABLE_VI_PAPER
 from evaluation.pybullet_runner import add_node_param_option, merge_node_params, node_params_from_args
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
+from evaluation.report_readme import (
+    REPO_ROOT,
+    REPORTS_DIR,
+    invocation,
+    provenance_lines,
+    relative,
+    update_section,
+)
 
 WALK_VX_MPS = 0.3
 CMD_PERIOD_S = 0.05
@@ -212,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
             f"loop_hz avg={timing.loop_hz_avg:.2f} worst={timing.loop_hz_worst:.2f}",
             flush=True,
         )
-    provenance = provenance_lines()
+    provenance = provenance_lines(invocation("evaluation.table_vi", argv))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table_vi.md").write_text(render_markdown(relative(policy), runs, args.duration, provenance))
     update_section(

@@ -80,3 +80,33 @@ def test_standing_still_is_success_where_the_start_lies_in_the_goal(still_bundle
     result = run_row_mujoco(load_bundle(still_bundle), course, plans, "at_goal", max_time_s=2.0)
     assert result.attempts[0].outcome == "success"
     assert result.attempts[0].result.time_to_goal_s == 0.0
+
+
+def test_make_tables_writes_the_table_with_missing_bundles_as_not_trained(still_bundle, tmp_path, capsys):
+    from evaluation import make_tables
+
+    out = tmp_path / "reports"
+    rc = make_tables.main(
+        [
+            "--adaptive",
+            str(still_bundle),
+            "--baseline",
+            str(tmp_path / "nope"),
+            "--heightmap",
+            str(tmp_path / "no"),
+        ]
+        + ["--sims", "mujoco", "--rows", "planar", "--attempts", "1", "--no-extras", "--out", str(out)]
+    )
+    assert rc == 0
+    table = (out / "table_iv.md").read_text()
+    planar = next(line for line in table.splitlines() if line.startswith("| Planar Terrain"))
+    # baseline and +height map missing; the never-moving "ours" bundle is stuck: 0 of 1.
+    assert planar.count("not trained") == 2 and "0% (0/1)" in planar
+    readme = (out / "README.md").read_text()
+    assert (
+        "`python -m evaluation.make_tables --adaptive" in readme
+        and "seed 7" in readme
+        and "<!-- section:table_iv -->" in readme
+    )
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("sims=mujoco baseline=not_trained heightmap=not_trained adaptive=ok")
