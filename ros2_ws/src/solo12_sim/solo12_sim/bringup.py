@@ -35,6 +35,7 @@ from solo12_sim.stack_session import StackError, StackSession, parse_params
 
 RECORD_PERIOD_S = 0.02  # 50 Hz samples for the plot and the metrics
 STATUS_PERIOD_S = 0.25
+AFTER_DAMPING_RECORD_S = 1.5
 
 
 class StatusLine:
@@ -82,6 +83,8 @@ def drive_course(
     window[:] = [start, start]
     next_record = start
     next_status = start
+    stop_at: float | None = None
+    reason = ""
     while True:
         now = time.monotonic()
         t = now - start
@@ -109,8 +112,12 @@ def drive_course(
         if now >= next_status:
             status.show(status_text(t, session, cmd), t)
             next_status += STATUS_PERIOD_S
-        if client.bridge_state == "damping":
-            return f"bridge went to damping at t={t:.1f} s"
+        if client.bridge_state == "damping" and stop_at is None:
+            # Keep recording a little: a fall that tripped the bridge shows in odom just after.
+            reason = f"bridge went to damping at t={t:.1f} s ({session.last_bridge_fault()})"
+            stop_at = t + AFTER_DAMPING_RECORD_S
+        if stop_at is not None and t >= stop_at:
+            return reason
         client.spin_for(max(0.0, min(next_record, next_status) - time.monotonic()))
 
 
