@@ -8,8 +8,10 @@ cmd_vel and calls the bridge and sim services (solo12_sim.stack_client).
 One stack per row. Before each attempt: pd_bridge/damp, sim/reset (the robot back at the
 course's start pose), pd_bridge/stand_up from there (retried when a watchdog aborts it on a
 loaded machine), wait for `standing`, pd_bridge/walk; the attempt clock starts when the
-bridge reports `walking`. sim/reset always restores the course's own start pose, so in
-PyBullet the attempts vary the command only (protocol.plan_attempts(vary_start=False)).
+bridge reports `walking`. sim/reset always restores the course's own start pose, so on one stack the
+attempts vary the command only (protocol.plan_attempts(vary_start=False)); with
+restart_per_attempt (table_iv --restart-per-attempt) every attempt gets a fresh stack on a
+copy of the course that starts at the attempt's start pose, so start poses vary as in MuJoCo.
 The robot is sampled from odom at 50 Hz. The bridge going to `damping` for a tilt beyond
 its limit is a fall; for a watchdog (stale joint states, IMU or targets: the stack, not the
 policy, failed) the attempt is reported as an error with the bridge's reason. A node that
@@ -24,7 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from solo12_terrain_classifier.courses import Course
+import yaml
+from solo12_terrain_classifier.courses import Course, load_course
 
 from evaluation.protocol import AttemptPlan, goal_of, heading_commands, off_course
 from evaluation.results import AttemptRecord, RowResult
@@ -193,6 +196,18 @@ def _damping_reason(session, seen: int, wait_s: float = 0.5) -> str:
         session.require_client().spin_for(0.05)
 
 
+def course_with_start(course: Course, plan: AttemptPlan, directory: Path) -> Path:
+    """A copy of the course file with the plan's start pose (for a stack started per attempt)."""
+    raw = yaml.safe_load(course.path.read_text())
+    x, y, yaw = plan.start_pose
+    raw["start_pose"] = {"x_m": float(x), "y_m": float(y), "yaw_rad": float(yaw)}
+    path = Path(directory) / f"{course.name}_attempt{plan.index}.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    load_course(path)  # ValueError (file, key) if the moved start is not valid
+    return path
+
+
 def run_row_pybullet(
     policy_dir: str,
     course: Course,
@@ -202,22 +217,49 @@ def run_row_pybullet(
     domain_id: int | None = None,
     progress=print,
     node_params: dict[str, dict[str, object]] | None = None,
+    restart_per_attempt: bool = False,
 ) -> RowResult:
-    """All attempts of one row on one stack; node logs go to log_dir (a temp dir by default).
+    """All attempts of one row; node logs go to log_dir (a temp dir by default).
 
-    node_params: extra node parameters by executable, e.g. {"pd_bridge_node": {...}}.
+    One stack for the row (sim/reset between attempts: the course's own start pose), or with
+    restart_per_attempt a fresh stack per attempt on a copy of the course that starts at the
+    plan's start pose. node_params: extra node parameters by executable.
     """
-    from solo12_sim.stack_session import StackError, StackSession
-
     started = time.monotonic()
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"solo12_eval_{row}_"))
     result = RowResult(row, course.name, "pybullet")
+    params = merge_node_params({"sim_node": {"gui": False}}, node_params or {})
+    if restart_per_attempt:
+        for plan in plans:
+            try:
+                variant = course_with_start(course, plan, log_dir / "courses")
+            except ValueError as exc:
+                result.attempts.append(AttemptRecord(plan, None, str(exc)))
+                continue
+            attempt_logs = log_dir / f"attempt{plan.index}"
+            result.attempts += _attempts_on_one_stack(
+                policy_dir, variant, course, [plan], row, attempt_logs, domain_id, params, progress
+            )
+    else:
+        result.attempts += _attempts_on_one_stack(
+            policy_dir, course.path, course, plans, row, log_dir, domain_id, params, progress
+        )
+    result.wall_s = time.monotonic() - started
+    return result
+
+
+def _attempts_on_one_stack(
+    policy_dir, course_file, course, plans, row, log_dir, domain_id, params, progress
+) -> list[AttemptRecord]:
+    from solo12_sim.stack_session import StackError, StackSession
+
+    records: list[AttemptRecord] = []
     session = StackSession(
         log_dir,
         domain_id=domain_id,
         policy_dir=str(policy_dir),
-        course=str(course.path),  # sim_node and heightmap_node build the same terrain from it
-        node_params=merge_node_params({"sim_node": {"gui": False}}, node_params or {}),
+        course=str(course_file),  # sim_node and heightmap_node build the same terrain from it
+        node_params=params,
     )
     try:
         session.start()
@@ -229,15 +271,13 @@ def run_row_pybullet(
                     raise
                 # The stack lives but would not stand or walk this time: this attempt is an error.
                 attempt = AttemptRecord(plan, None, str(exc).splitlines()[0])
-            result.attempts.append(attempt)
+            records.append(attempt)
             detail = f" ({attempt.error})" if attempt.error else ""
             progress(f"  {row} attempt {plan.index}: {attempt.outcome}{detail}")
     except StackError as exc:
         reason = str(exc).splitlines()[0]
         progress(f"  {row}: stack failed ({reason}); node logs in {log_dir}")
-        for plan in plans[len(result.attempts) :]:
-            result.attempts.append(AttemptRecord(plan, None, reason))
+        records += [AttemptRecord(plan, None, reason) for plan in plans[len(records) :]]
     finally:
         session.stop()
-    result.wall_s = time.monotonic() - started
-    return result
+    return records

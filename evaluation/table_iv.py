@@ -44,6 +44,7 @@ def evaluate_bundle(
     log_dir: Path | None = None,
     progress=print,
     node_params: dict[str, dict[str, object]] | None = None,
+    restart_per_attempt: bool = False,
 ) -> list[RowResult]:
     """Run the chosen rows; BundleError (one line) when the bundle can't be run here."""
     if sim not in SIMS:
@@ -53,7 +54,7 @@ def evaluate_bundle(
     for key in rows:
         table_row = ROWS_BY_KEY[key]
         course = load_course(table_row.course)
-        plans = plan_attempts(course, attempts, seed, vary_start=sim == "mujoco")
+        plans = plan_attempts(course, attempts, seed, vary_start=sim == "mujoco" or restart_per_attempt)
         for plan in plans:
             x, y, yaw = plan.start_pose
             progress(
@@ -69,7 +70,14 @@ def evaluate_bundle(
 
             row_logs = Path(log_dir) / key if log_dir is not None else None
             result = run_row_pybullet(
-                policy_dir, course, plans, key, log_dir=row_logs, progress=progress, node_params=node_params
+                policy_dir,
+                course,
+                plans,
+                key,
+                log_dir=row_logs,
+                progress=progress,
+                node_params=node_params,
+                restart_per_attempt=restart_per_attempt,
             )
         progress(result.line())
         results.append(result)
@@ -90,6 +98,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--log-dir", type=Path, default=None, help="PyBullet node logs (default: temp dirs)")
     p.add_argument("--json", type=Path, default=None, help="also write the per-attempt results here")
     add_node_param_option(p)
+    p.add_argument(
+        "--restart-per-attempt",
+        action="store_true",
+        help="PyBullet: a fresh stack per attempt, started at the attempt's start pose (slower)",
+    )
     return p.parse_args(argv)
 
 
@@ -120,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
             log_dir=args.log_dir,
             progress=lambda line: print(line, flush=True),
             node_params=node_params,
+            restart_per_attempt=args.restart_per_attempt,
         )
     except BundleError as exc:
         print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)

@@ -92,3 +92,18 @@ def test_tilt_damping_is_a_fall_and_a_watchdog_is_an_error(planar):
     record = drive_attempt(FakeSession(stale), planar, plan)
     assert record.outcome == "error"
     assert "imu stale" in record.error
+
+
+def test_a_stack_per_attempt_gets_a_course_copy_starting_at_the_attempt_pose(planar, tmp_path):
+    from dataclasses import replace
+
+    from evaluation.pybullet_runner import course_with_start
+
+    plan = plan_attempts(planar, 3, seed=2)[2]
+    moved = load_course(course_with_start(planar, plan, tmp_path))
+    assert moved.start_pose == pytest.approx(plan.start_pose)
+    assert moved.goal_xy == planar.goal_xy and moved.time_limit_s == planar.time_limit_s
+    assert (moved.field.heights_m == planar.field.heights_m).all()
+    off_the_strip = replace(plan, start_pose=(1.0, 5.0, 0.0))
+    with pytest.raises(ValueError, match="start_pose"):
+        course_with_start(planar, off_the_strip, tmp_path)
