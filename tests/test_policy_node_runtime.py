@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from solo12_description import constants as C
 from solo12_policy import obs_spec
-from solo12_policy.policy_runtime import InputRejected, PolicyRuntime
+from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, training_action_clip
 
 
 class RecordingPolicy:
@@ -169,3 +169,16 @@ def test_phase_error_wraps_into_half_a_joint_period():
     assert rt.phase_error_s(0.0005) == pytest.approx(0.0003)
     assert rt.phase_error_s(0.0019) == pytest.approx(-0.0003)
     assert rt.phase_error_s(0.005) is None
+
+
+def test_actions_are_clipped_as_in_training():
+    meta = {"training": {"config": {"env": {"clip_actions": 10.0}}}}
+    assert training_action_clip(meta) == 10.0
+    assert training_action_clip({"training": {}}) is None  # not recorded: no clip
+    action = np.full(12, 25.0)
+    rt = PolicyRuntime(RecordingPolicy(action), obs_spec.BASELINE_OBS_TERMS, action_clip=10.0)
+    feed(rt, 0.0, heights=False)
+    result = rt.step(0.001)
+    # 25 -> 10: q* = nominal + 0.3 * 10; the next observation sees 10 as the previous action.
+    assert np.allclose(result.q_target_rad, C.NOMINAL_JOINT_POS + 3.0)
+    assert np.allclose(rt.last_action, 10.0)

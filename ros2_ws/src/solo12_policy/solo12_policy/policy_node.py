@@ -36,7 +36,13 @@ from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
 from solo12_policy.inference import limit_blas_threads
 from solo12_policy.loop_stats import RollingStats
-from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, StepResult, Timeouts
+from solo12_policy.policy_runtime import (
+    InputRejected,
+    PolicyRuntime,
+    StepResult,
+    Timeouts,
+    training_action_clip,
+)
 from solo12_policy.rate_loop import RateLoop
 from solo12_policy.shipped_policy import default_policy_dir
 
@@ -88,8 +94,13 @@ class PolicyNode(Node):
         # One BLAS thread: a second one fights the sim for the 2 cores and costs ms at p99.
         blas_limited = limit_blas_threads(1)
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+        action_clip = training_action_clip(bundle.metadata)
         self.runtime = PolicyRuntime(
-            bundle, bundle.term_names, timeouts, CommandFilter(timeout_s=cmd_timeout_s)
+            bundle,
+            bundle.term_names,
+            timeouts,
+            CommandFilter(timeout_s=cmd_timeout_s),
+            action_clip=action_clip,
         )
 
         self.inference_ms = RollingStats(window)
@@ -130,7 +141,8 @@ class PolicyNode(Node):
             set_thread_fifo(rt_priority - 1)
         self.get_logger().info(
             f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
-            f"{bundle.obs_size} values, {rate_hz:g} Hz; one BLAS thread: {blas_limited}"
+            f"{bundle.obs_size} values, {rate_hz:g} Hz, action clip {action_clip}; "
+            f"one BLAS thread: {blas_limited}"
         )
 
     # --- inputs (executor thread) ----------------------------------------------------------------

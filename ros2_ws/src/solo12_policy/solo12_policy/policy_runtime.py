@@ -71,6 +71,15 @@ class StepResult:
     phase_error_s: float | None = None
 
 
+def training_action_clip(metadata: dict) -> float | None:
+    """The bound the training env put on raw actions, from the bundle's training config, if recorded."""
+    try:
+        value = float(metadata["training"]["config"]["env"]["clip_actions"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return value if value > 0.0 else None
+
+
 def _finite(name: str, values: Sequence[float], size: int) -> np.ndarray:
     array = np.asarray(values, dtype=np.float64)
     if array.shape != (size,):
@@ -91,8 +100,11 @@ class PolicyRuntime:
         command_filter: CommandFilter | None = None,
         nominal_joint_pos: np.ndarray = C.NOMINAL_JOINT_POS,
         action_scale_rad: float = C.ACTION_SCALE_RAD,
+        action_clip: float | None = None,
         clock=time.monotonic,
     ) -> None:
+        """action_clip: the training env's bound on the raw action (clipped before it becomes the
+        target and the next observation's previous action, as in training); None: no clip."""
         self.policy = policy
         obs_spec.spec_terms(term_names)  # unknown or reordered names fail here, not at the first tick
         self.term_names = tuple(term_names)
@@ -101,6 +113,9 @@ class PolicyRuntime:
         self.commands = command_filter or CommandFilter()
         self.nominal = np.asarray(nominal_joint_pos, dtype=np.float64).copy()
         self.action_scale = float(action_scale_rad)
+        if action_clip is not None and not action_clip > 0.0:
+            raise ValueError(f"action_clip must be > 0, got {action_clip}")
+        self.action_clip = action_clip
         self.clock = clock
         self.last_action = np.zeros(C.NUM_JOINTS)
         self._lock = threading.Lock()
@@ -226,6 +241,8 @@ class PolicyRuntime:
         if action.shape != (C.NUM_JOINTS,) or not np.all(np.isfinite(action)):
             self.last_action = np.zeros(C.NUM_JOINTS)
             return StepResult(None, f"policy output not 12 finite values: {action[:12].tolist()}")
+        if self.action_clip is not None:
+            action = np.clip(action, -self.action_clip, self.action_clip)
         self.last_action = action
         q_target = self.nominal + self.action_scale * action
         return StepResult(
