@@ -114,6 +114,9 @@ def render_markdown(results: dict, args: argparse.Namespace, provenance: list[st
             continue
         platform = PLATFORM_OF_SIM[sim]
         lines += [f"## {SIM_LABELS[sim]} (paper: {PLATFORM_LABELS[platform]})", ""]
+        if sim == "pybullet":
+            params = results.get("pybullet_node_params") or "none"
+            lines += [f"Stack node parameters beyond the defaults: {params}.", ""]
         header = ["Terrain"]
         for v in VARIANTS:
             header += [f"{VARIANT_LABELS[v]} paper", f"{VARIANT_LABELS[v]} ours"]
@@ -184,6 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         previous = json.loads(json_path.read_text())
         if (previous.get("attempts"), previous.get("seed")) == (args.attempts, args.seed):
             results["sims"] = {s: c for s, c in previous.get("sims", {}).items() if s not in args.sims}
+            if "pybullet" in results["sims"]:  # kept PyBullet results keep the parameters they ran with
+                results["pybullet_node_params"] = previous.get("pybullet_node_params", {})
             results["rows"] = sorted(
                 set(results["rows"]) | set(previous.get("rows", [])), key=[r.key for r in TABLE_IV_ROWS].index
             )
@@ -216,13 +221,14 @@ def main(argv: list[str] | None = None) -> int:
         seeds=f"attempt variations seed {args.seed} (evaluation.protocol)",
     )
     (args.out / "table_iv.md").write_text(render_markdown(results, args, provenance))
+    pybullet_params = results["pybullet_node_params"]
     ran = {s: {n: e["status"] for n, e in c.items()} for s, c in results["sims"].items()}
     update_section(
         "table_iv",
         "Table IV (table_iv.md, table_iv.json)",
         provenance
         + [f"- attempts per row: {args.attempts}; rows: {', '.join(results['rows'])}"]
-        + [f"- PyBullet stack node parameters beyond the defaults: {node_params or 'none'}"]
+        + [f"- PyBullet stack node parameters beyond the defaults: {pybullet_params or 'none'}"]
         + [f"- {SIM_LABELS[s]}: " + ", ".join(f"{n} {st}" for n, st in c.items()) for s, c in ran.items()],
         readme=args.out / "README.md",
     )
