@@ -51,7 +51,9 @@ def export_actor(
     actor: torch.nn.Module, directory: Path, term_names: tuple[str, ...], training_info: dict
 ) -> Path:
     mean, std = actor_normaliser(actor)
-    info = dict(training_info, commit=git_commit())
+    info = dict(training_info)
+    info.setdefault("commit", git_commit())
+    info["export_commit"] = git_commit()
     return save_bundle(
         directory,
         actor_layers(actor),

@@ -21,7 +21,7 @@ from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
 from training.env import Solo12Env
-from training.export import REPO_ROOT, export_actor
+from training.export import REPO_ROOT, export_actor, git_commit
 from training.tasks import TASKS, TaskConfig, get_task
 
 
@@ -91,6 +91,7 @@ def train(
     torch.manual_seed(task.env.seed)
     iterations = task.iterations if iterations is None else iterations
     start = time.time()
+    commit_at_start = git_commit()  # the code that trains, not what HEAD is by the end
     log_dir = log_root / task.name / time.strftime("%Y%m%d-%H%M%S")
     env = Solo12Env(task.env)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the model architecture
@@ -107,6 +108,7 @@ def train(
     out_dir = out_dir or (REPO_ROOT / "policies" / f"solo12_{task.name}")
     info = {
         "task": task.name,
+        "commit": commit_at_start,
         "iterations": done_iterations,
         "iterations_this_run": done_iterations - start_it,
         "resumed_from": resume,
