@@ -25,6 +25,8 @@ from solo12_sim.stack_supervisor import (
     stack_nodes,
 )
 
+SETTLE_AFTER_START_S = 2.0
+
 
 class StackError(RuntimeError):
     """The stack did not come up or stopped working; str() says what and where."""
@@ -74,6 +76,10 @@ class StackSession:
             self.check_alive()
             self.client.spin_for(0.1)
             if all(check(self.client) for check in checks.values()):
+                # Let start-up transients (imports, first allocations in every node) pass before
+                # the bridge's 20 ms joint-state watchdog matters.
+                self.client.spin_for(SETTLE_AFTER_START_S)
+                self.check_alive()
                 return
         missing = [name for name, check in checks.items() if not check(self.client)]
         raise StackError(f"stack not up after {timeout_s:.0f} s: nothing on {', '.join(missing)}")
