@@ -1,9 +1,10 @@
 """Table IV attempts in MuJoCo: every attempt of a row as one env of one batch, on the course.
 
 Reuses the training sidecar's pieces so the policy sees in evaluation exactly what it saw in
-training: the SOLO12 MuJoCo model with the course's HeightField as an hfield
-(solo12_terrain_classifier.engines), the rollout backend (training.backend: PD position
-actuators, `decimation` physics steps per policy step), the observation builder of the
+training: the SOLO12 MuJoCo model on the course's ground (the floor plane for a level course,
+else the course's HeightField as an hfield via solo12_terrain_classifier.engines), the
+rollout backend (training.backend: PD position actuators, `decimation` physics steps per
+policy step), the observation builder of the
 training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
 shared height-map sampler. No observation noise, pushes or friction randomisation: the
 paper's evaluation measures the policy, not the noise.
@@ -38,12 +39,27 @@ from training.tasks import EnvConfig
 
 ENV_DEFAULTS = EnvConfig()
 DECIDE_EVERY_STEPS = 50  # check for final outcomes every 0.5 s of simulated time
+LEVEL_TOLERANCE_M = 1e-9
+
+
+def is_level_at_zero(course: Course) -> bool:
+    low, high = course.field.height_range_m
+    return abs(low) < LEVEL_TOLERANCE_M and abs(high) < LEVEL_TOLERANCE_M
 
 
 def build_course_backend(course: Course, num_envs: int, nthread: int = 2) -> MujocoRolloutBackend:
-    """The training model (no floor) on the course's heightfield, as a rollout backend."""
-    spec = mujoco_model.build_spec(floor=False, timestep_s=ENV_DEFAULTS.physics_dt_s)
-    add_heightfield_to_mjspec(spec, course.field)
+    """The training model on the course's ground, as a rollout backend.
+
+    A level course at z = 0 gets the model's floor plane, the ground the flat task trains on;
+    any other course its HeightField as an hfield. On an hfield MuJoCo makes several contacts
+    per foot sphere (one per prism it touches: ~4 against 1 on the plane), and a policy trained
+    on the plane was measured to walk on the plane but not on a level hfield; the planar row
+    must measure walking, not that contact difference.
+    """
+    level = is_level_at_zero(course)
+    spec = mujoco_model.build_spec(floor=level, timestep_s=ENV_DEFAULTS.physics_dt_s)
+    if not level:
+        add_heightfield_to_mjspec(spec, course.field)
     add_contact_sensors(spec)
     model = spec.compile()
     disable_self_collisions(model)

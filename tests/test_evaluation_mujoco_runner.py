@@ -110,3 +110,11 @@ def test_make_tables_writes_the_table_with_missing_bundles_as_not_trained(still_
     )
     last = capsys.readouterr().out.strip().splitlines()[-1]
     assert last.startswith("sims=mujoco baseline=not_trained heightmap=not_trained adaptive=ok")
+
+
+def test_level_courses_get_the_training_floor_plane_others_their_heightfield():
+    from evaluation.mujoco_runner import is_level_at_zero
+
+    assert is_level_at_zero(load_course("planar"))
+    assert not is_level_at_zero(load_course("planar_obstacles"))
+    assert not is_level_at_zero(load_course("trench_bridge"))
