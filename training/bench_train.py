@@ -11,7 +11,6 @@ import contextlib
 import io
 import time
 
-import numpy as np
 import torch
 
 from training.env import Solo12Env
@@ -19,12 +18,21 @@ from training.tasks import PPO_PAPER, get_task
 from training.train import make_runner
 
 
-def _time_backend(env: Solo12Env, steps: int) -> float:
-    targets = np.tile(env.q_target[:1], (env.num_envs, 1))
-    t = time.perf_counter()
-    for _ in range(steps):
-        env.backend.step(targets)
-    return time.perf_counter() - t
+class _TimedBackend:
+    """Wraps the env's backend to time the physics inside env.step."""
+
+    def __init__(self, backend) -> None:
+        self.backend = backend
+        self.seconds = 0.0
+
+    def __getattr__(self, name):
+        return getattr(self.backend, name)
+
+    def step(self, targets):
+        t = time.perf_counter()
+        out = self.backend.step(targets)
+        self.seconds += time.perf_counter() - t
+        return out
 
 
 def main() -> None:
@@ -46,7 +54,8 @@ def main() -> None:
         runner = make_runner(task, env, None, None)
     policy = runner.alg
 
-    physics_s = _time_backend(env, args.steps // 2) * 2.0
+    timed = _TimedBackend(env.backend)
+    env.backend = timed
     obs = env.get_observations()
     act_s = 0.0
     t0 = time.perf_counter()
@@ -57,6 +66,7 @@ def main() -> None:
             act_s += time.perf_counter() - ta
             obs, _, _, _ = env.step(actions)
     collect_s = time.perf_counter() - t0
+    physics_s = timed.seconds
     collect_rate = args.steps * args.envs / collect_s
 
     with contextlib.redirect_stdout(io.StringIO()):
