@@ -26,6 +26,14 @@ from solo12_sim.stack_supervisor import (
 )
 
 SETTLE_AFTER_START_S = 2.0
+# The bridge's joint-state (20 ms) and IMU (50 ms) watchdogs are set for hardware; a descheduled
+# sim process on a loaded 2-core machine misses them (docs/interfaces.md), so the sim stack runs
+# the bridge with these unless the caller's node_params say otherwise. The target watchdog
+# (50 ms, what catches a dead policy) stays as it is.
+SIM_BRIDGE_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25}
+# Same for the policy's input freshness (50 ms): when the sim stalls, sim time stalls with it,
+# so its last joint state is not old in the robot's time.
+SIM_POLICY_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25}
 
 
 class StackError(RuntimeError):
@@ -53,6 +61,10 @@ class StackSession:
             self._claim = DomainClaim()
             domain_id = self._claim.domain_id
         self.env = ros_environment(domain_id, base=base)
+        params = {node: dict(values) for node, values in (node_params or {}).items()}
+        params["pd_bridge_node"] = {**SIM_BRIDGE_PARAMS, **params.get("pd_bridge_node", {})}
+        params["policy_node"] = {**SIM_POLICY_PARAMS, **params.get("policy_node", {})}
+        node_params = params
         self.domain_id = int(self.env["ROS_DOMAIN_ID"])
         self.supervisor = StackSupervisor(
             stack_nodes(policy_dir, course, node_params), Path(log_dir), self.env
