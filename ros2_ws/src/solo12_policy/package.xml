@@ -15,6 +15,8 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>solo12_description</exec_depend>
   <exec_depend>solo12_terrain_classifier</exec_depend>
+  <exec_depend>solo12_pd_bridge</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-torch</exec_depend>

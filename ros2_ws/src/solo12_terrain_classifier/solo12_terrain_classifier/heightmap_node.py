@@ -172,6 +172,12 @@ def main(args: list[str] | None = None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # Ctrl-C shuts the context down while a timer or subscription callback
+        # may still be publishing or taking a message; that race is a shutdown,
+        # not a failure. Anything raised while the context is alive is real.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
