@@ -46,7 +46,9 @@ class Solo12Env(VecEnv):
         self.terrain = make_terrain(cfg.terrain, self.rng)
         self.curriculum = TerrainCurriculum(self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s)
         if backend is None:
-            spec = mujoco_model.build_spec(floor=self.terrain.is_flat, timestep_s=cfg.physics_dt_s)
+            spec = mujoco_model.build_spec(
+                floor=self.terrain.is_flat, timestep_s=cfg.physics_dt_s, collision_model=cfg.collision_model
+            )
             self.terrain.attach_to_spec(spec)
             add_contact_sensors(spec)
             model = spec.compile()

@@ -27,6 +27,9 @@ class EnvConfig:
     nthread: int = 2
     obs_terms: tuple[str, ...] = BASELINE_TERMS
     terrain: str = "flat"  # "flat" or "matrix" (the 10 x 20 curriculum matrix)
+    # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS): meshes
+    # against a heightfield cost ~20x a plane, so the terrain tasks collide with primitives.
+    collision_model: str = "meshes"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
     penalty_curriculum: PenaltyCurriculum = PenaltyCurriculum()
@@ -126,6 +129,7 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
+        collision_model="primitives",
         penalty_curriculum=PenaltyCurriculum(start_iteration=100, ramp_iterations=1500),
     ),
     "adaptive": _task(
@@ -134,6 +138,7 @@ TASKS: dict[str, TaskConfig] = {
         "Paper setting: terrain matrix, height map, per-class reward tables from the classifier.",
         obs_terms=FULL_TERMS,
         terrain="matrix",
+        collision_model="primitives",
         adaptive_rewards=True,
     ),
     "baseline": _task(
@@ -141,6 +146,7 @@ TASKS: dict[str, TaskConfig] = {
         5000,
         "Ablation: terrain matrix, no height map, no adaptive rewards.",
         terrain="matrix",
+        collision_model="primitives",
     ),
     "heightmap": _task(
         "heightmap",
@@ -148,6 +154,7 @@ TASKS: dict[str, TaskConfig] = {
         "Ablation: terrain matrix, height map, no adaptive rewards.",
         obs_terms=FULL_TERMS,
         terrain="matrix",
+        collision_model="primitives",
     ),
 }
 

@@ -22,7 +22,9 @@ from tqdm import tqdm
 
 from training.env import Solo12Env
 from training.export import REPO_ROOT, export_actor, git_commit
+from training.rewards import PenaltyCurriculum
 from training.tasks import TASKS, TaskConfig, get_task
+from training.warm_start import warm_start
 
 
 def _jsonable(obj):
@@ -78,6 +80,8 @@ def train(
     threads: int = 2,
     quiet: bool = False,
     torch_threads: int = 1,
+    init_from: Path | None = None,
+    full_penalties: bool = False,
 ) -> tuple[Path, int, float]:
     # One torch thread: on this shared 2-core machine a 2-thread torch matmul waits at OpenMP
     # barriers and runs ~10x slower than one thread (measured 2.5 ms vs 0.22 ms for 1536x48x128).
@@ -87,6 +91,8 @@ def train(
         overrides["num_envs"] = num_envs
     if seed is not None:
         overrides["seed"] = seed
+    if full_penalties:  # e.g. after a warm start from a policy that already met the full penalties
+        overrides["penalty_curriculum"] = PenaltyCurriculum(start_iteration=0, ramp_iterations=0)
     task = get_task(task_name, **overrides)
     torch.manual_seed(task.env.seed)
     iterations = task.iterations if iterations is None else iterations
@@ -96,6 +102,10 @@ def train(
     env = Solo12Env(task.env)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the model architecture
         runner = make_runner(task, env, log_dir, save_interval)
+    if resume and init_from:
+        raise ValueError("--resume continues a run of this task; --init-from starts a new one: pick one")
+    if init_from:
+        warm_start(runner, init_from)
     if resume:
         runner.load(resume)
         env.set_iteration(runner.current_learning_iteration + 1)
@@ -112,6 +122,7 @@ def train(
         "iterations": done_iterations,
         "iterations_this_run": done_iterations - start_it,
         "resumed_from": resume,
+        "initialised_from": str(init_from) if init_from else None,
         "num_envs": task.env.num_envs,
         "wall_min_this_run": round((time.time() - start) / 60.0, 2),
         "log_dir": str(log_dir.relative_to(REPO_ROOT)) if log_dir.is_relative_to(REPO_ROOT) else str(log_dir),
@@ -136,6 +147,13 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="checkpoint on fewer observation terms (e.g. the flat task's) to widen and start from",
+    )
+    p.add_argument("--full-penalties", action="store_true", help="penalty factor 1 from iteration 0")
     args = p.parse_args()
     path, its, wall = train(
         args.task,
@@ -148,6 +166,8 @@ def main() -> None:
         args.seed,
         args.threads,
         torch_threads=args.torch_threads,
+        init_from=args.init_from,
+        full_penalties=args.full_penalties,
     )
     print(f"policy={path} iterations={its} wall_min={wall:.1f}")
 

@@ -26,7 +26,12 @@ import mujoco
 import numpy as np
 
 from solo12_description import constants as C
-from solo12_description.urdf_source import solo12_urdf_tree
+from solo12_description.urdf_source import (
+    SHANK_CAPSULE_BOTTOM_Z_M,
+    SHANK_CAPSULE_RADIUS_M,
+    SHANK_CAPSULE_TOP_Z_M,
+    solo12_urdf_tree,
+)
 
 ROOT_JOINT = "root"
 FLOOR_GEOM = "floor"
@@ -63,6 +68,13 @@ TOUCH_SITE_RADIUS_M = 1.25 * C.FOOT_RADIUS_M
 # "elliptic": elliptic cones with impratio 100 slow it to < 1 mm/s, for MuJoCo
 # Warp, which has no no-slip solver.
 FRICTION_MODELS = ("noslip", "elliptic")
+# Collision geometry of the base and legs: the URDF's meshes, or primitives
+# fitted to them. A mesh against a heightfield costs MuJoCo ~0.7 s per
+# 1024-robot step on rough terrain (against ~0.03 s on a plane), so rough-terrain
+# training uses "primitives": a box for the base and each shoulder, capsules for
+# the upper legs, and for the shanks the same capsule PyBullet uses (it ends
+# above the foot sphere, so only the feet touch the ground when walking).
+COLLISION_MODELS = ("meshes", "primitives")
 NOSLIP_ITERATIONS = 3
 ELLIPTIC_IMPRATIO = 100.0
 
@@ -142,15 +154,61 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
         add(name + "_torque", S.mjSENS_ACTUATORFRC, actuator, name)
 
 
+def _mesh_geoms_to_primitives(spec: mujoco.MjSpec) -> None:
+    """Replace each mesh collision geom by a primitive fitted to its bounding box."""
+    mesh_geoms = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH]
+    for i, geom in enumerate(mesh_geoms):
+        geom.name = geom.name or f"collision_{i}"
+    # The compiled model knows each mesh's frame (MuJoCo re-centres meshes on
+    # their inertia) and bounding box in that frame.
+    model = spec.compile()
+    for geom in mesh_geoms:
+        body_name = geom.parent.name
+        g = model.geom(geom.name)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, g.quat)
+        rot = rot.reshape(3, 3)
+        centre = g.pos + rot @ model.geom_aabb[g.id][:3]
+        half = model.geom_aabb[g.id][3:]
+        geom.meshname = ""
+        if body_name.endswith("_LOWER_LEG"):
+            # Same shank capsule as PyBullet's (urdf_source), at the mesh's lateral offset.
+            geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            y = float(centre[1])
+            geom.fromto = [0.0, y, SHANK_CAPSULE_TOP_Z_M, 0.0, y, SHANK_CAPSULE_BOTTOM_Z_M]
+            geom.size = [SHANK_CAPSULE_RADIUS_M, 0.0, 0.0]
+        elif body_name.endswith("_UPPER_LEG"):
+            # Capsule along the box's long axis, as thick as the box's narrower side.
+            axis = int(np.argmax(half))
+            radius = float(np.min(np.delete(half, axis)))
+            half_length = float(half[axis]) - radius
+            direction = rot[:, axis]
+            ends = np.concatenate([centre + half_length * direction, centre - half_length * direction])
+            geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            geom.fromto = ends.tolist()
+            geom.size = [radius, 0.0, 0.0]
+        else:  # base and shoulders: the bounding box itself
+            geom.type = mujoco.mjtGeom.mjGEOM_BOX
+            geom.pos = centre.tolist()
+            geom.quat = list(g.quat)
+            geom.size = half.tolist()
+
+
 def build_spec(
-    floor: bool = True, timestep_s: float = 0.005, friction_model: str = "noslip"
+    floor: bool = True,
+    timestep_s: float = 0.005,
+    friction_model: str = "noslip",
+    collision_model: str = "meshes",
 ) -> mujoco.MjSpec:
     """The SOLO12 as an MjSpec: free base, actuators, sensors, optional flat floor.
 
     friction_model: "noslip" (CPU MuJoCo) or "elliptic" (MuJoCo Warp); see FRICTION_MODELS.
+    collision_model: "meshes" or "primitives"; see COLLISION_MODELS.
     """
     if friction_model not in FRICTION_MODELS:
         raise ValueError(f"friction_model {friction_model!r}: expected one of {FRICTION_MODELS}")
+    if collision_model not in COLLISION_MODELS:
+        raise ValueError(f"collision_model {collision_model!r}: expected one of {COLLISION_MODELS}")
     spec = mujoco.MjSpec.from_string(_urdf_with_mujoco_compiler())
     spec.modelname = "solo12"
     spec.option.timestep = timestep_s
@@ -172,6 +230,8 @@ def build_spec(
             geom.friction = list(FRICTION)
             geom.condim = CONDIM
     _add_excludes(spec)
+    if collision_model == "primitives":
+        _mesh_geoms_to_primitives(spec)
     _add_feet(spec)
     _add_actuators(spec)
     _add_sensors(spec)
