@@ -94,10 +94,10 @@ def cell(entry: dict | None, row: str) -> str:
     result = RowResult.from_json(data)
     text = f"{100 * result.success_rate:.0f}% ({result.successes}/{len(result.attempts)})"
     errors = result.outcome_counts()["error"]
-    return text + (f", {errors} not run" if errors else "")
+    return text + (f", {errors} stack errors" if errors else "")
 
 
-def render_markdown(results: dict, args: argparse.Namespace, provenance: list[str]) -> str:
+def render_markdown(results: dict, provenance: list[str]) -> str:
     lines = [
         "# Table IV: success rates per terrain (paper vs this repository)",
         "",
@@ -182,11 +182,14 @@ def main(argv: list[str] | None = None) -> int:
         "rows": list(args.rows),
         "sims": {},
         "pybullet_node_params": node_params,
+        "provenance": {},  # sim -> the lines saying how its columns were made
     }
     if args.keep_existing and json_path.is_file():
         previous = json.loads(json_path.read_text())
         if (previous.get("attempts"), previous.get("seed")) == (args.attempts, args.seed):
             results["sims"] = {s: c for s, c in previous.get("sims", {}).items() if s not in args.sims}
+            kept_provenance = previous.get("provenance", {})
+            results["provenance"] = {s: kept_provenance.get(s, ["- (not recorded)"]) for s in results["sims"]}
             if "pybullet" in results["sims"]:  # kept PyBullet results keep the parameters they ran with
                 results["pybullet_node_params"] = previous.get("pybullet_node_params", {})
             results["rows"] = sorted(
@@ -214,13 +217,17 @@ def main(argv: list[str] | None = None) -> int:
                 entry["rows"] = {r.row: r.to_json() for r in rows}
             columns[name] = entry
         results["sims"][sim] = columns
+        results["provenance"][sim] = provenance_lines(
+            invocation("evaluation.make_tables", argv),
+            seeds=f"attempt variations seed {args.seed} (evaluation.protocol)",
+        ) + [f"- rows run: {', '.join(args.rows)}"]
     args.out.mkdir(parents=True, exist_ok=True)
     json_path.write_text(json.dumps(results, indent=1) + "\n")
-    provenance = provenance_lines(
-        invocation("evaluation.make_tables", argv),
-        seeds=f"attempt variations seed {args.seed} (evaluation.protocol)",
-    )
-    (args.out / "table_iv.md").write_text(render_markdown(results, args, provenance))
+    provenance = []
+    for sim in SIMS:
+        if sim in results["provenance"]:
+            provenance += [f"{SIM_LABELS[sim]} columns:", "", *results["provenance"][sim], ""]
+    (args.out / "table_iv.md").write_text(render_markdown(results, provenance))
     pybullet_params = results["pybullet_node_params"]
     ran = {s: {n: e["status"] for n, e in c.items()} for s, c in results["sims"].items()}
     update_section(

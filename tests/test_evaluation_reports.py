@@ -1,7 +1,5 @@
 """Report plumbing: README sections, the Table IV markdown with missing bundles, Table VI figures."""
 
-import argparse
-
 import pytest
 
 from evaluation import make_tables, table_vi
@@ -84,7 +82,7 @@ def test_table_iv_markdown_says_not_trained_instead_of_numbers():
             }
         },
     }
-    text = make_tables.render_markdown(results, argparse.Namespace(), ["- command: `x`"])
+    text = make_tables.render_markdown(results, ["- command: `x`"])
     planar = next(line for line in text.splitlines() if line.startswith("| Planar Terrain"))
     cells = [c.strip() for c in planar.strip("|").split("|")]
     paper = TABLE_IV_ROWS[0].paper_percent["isaacgym"]
