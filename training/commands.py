@@ -8,15 +8,16 @@ command instead. Small planar commands are zeroed so standing still is practised
 from dataclasses import dataclass
 
 import numpy as np
+from solo12_description import constants as C
 
 
 @dataclass(frozen=True)
 class CommandRanges:
     """Paper Table V."""
 
-    lin_vel_x_mps: tuple[float, float] = (-1.0, 1.0)
-    lin_vel_y_mps: tuple[float, float] = (-0.8, 0.8)
-    yaw_rate_radps: tuple[float, float] = (-0.65, 0.65)
+    lin_vel_x_mps: tuple[float, float] = (-C.CMD_VX_MAX_MPS, C.CMD_VX_MAX_MPS)
+    lin_vel_y_mps: tuple[float, float] = (-C.CMD_VY_MAX_MPS, C.CMD_VY_MAX_MPS)
+    yaw_rate_radps: tuple[float, float] = (-C.CMD_YAW_RATE_MAX_RADPS, C.CMD_YAW_RATE_MAX_RADPS)
     heading_rad: tuple[float, float] = (-np.pi, np.pi)
     resample_period_s: float = 10.0
     heading_mode_probability: float = 0.5

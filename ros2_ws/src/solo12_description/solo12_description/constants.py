@@ -86,3 +86,10 @@ HEIGHT_MAP_X_M = np.round(np.linspace(-0.8, 0.8, 33), 6)
 HEIGHT_MAP_Y_M = np.round(np.linspace(-0.5, 0.5, 21), 6)
 HEIGHT_MAP_SHAPE = (len(HEIGHT_MAP_X_M), len(HEIGHT_MAP_Y_M))  # (33, 21)
 HEIGHT_MAP_SIZE = HEIGHT_MAP_SHAPE[0] * HEIGHT_MAP_SHAPE[1]  # 693
+
+# Command ranges of paper Table V: what the policy was trained to track and
+# what the policy node clips /cmd_vel to.
+CMD_VX_MAX_MPS = 1.0
+CMD_VY_MAX_MPS = 0.8
+CMD_YAW_RATE_MAX_RADPS = 0.65
+CMD_HEADING_MAX_RAD = 3.14

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from solo12_description import constants as C
 
 AXES = ("vx_mps", "vy_mps", "yaw_rate_radps")
 
@@ -26,9 +27,9 @@ AXES = ("vx_mps", "vy_mps", "yaw_rate_radps")
 class CommandLimits:
     """Command ranges of the paper's Table V (symmetric, per axis)."""
 
-    vx_max_mps: float = 1.0
-    vy_max_mps: float = 0.8
-    yaw_rate_max_radps: float = 0.65
+    vx_max_mps: float = C.CMD_VX_MAX_MPS
+    vy_max_mps: float = C.CMD_VY_MAX_MPS
+    yaw_rate_max_radps: float = C.CMD_YAW_RATE_MAX_RADPS
 
     def as_array(self) -> np.ndarray:
         return np.array([self.vx_max_mps, self.vy_max_mps, self.yaw_rate_max_radps])

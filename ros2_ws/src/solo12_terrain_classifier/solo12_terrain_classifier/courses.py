@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from solo12_description import constants as C
 
 from solo12_terrain_classifier.classes import CLASS_ID
 from solo12_terrain_classifier.heightfield import HeightField, bilinear
@@ -33,7 +34,11 @@ from solo12_terrain_classifier.heightfield import HeightField, bilinear
 COURSES_DIR = Path(__file__).resolve().parent / "courses"
 
 # Table V command ranges (m/s, m/s, rad/s).
-COMMAND_LIMITS = {"vx_mps": 1.0, "vy_mps": 0.8, "yaw_rate_radps": 0.65}
+COMMAND_LIMITS = {
+    "vx_mps": C.CMD_VX_MAX_MPS,
+    "vy_mps": C.CMD_VY_MAX_MPS,
+    "yaw_rate_radps": C.CMD_YAW_RATE_MAX_RADPS,
+}
 
 # type -> {parameter: (kind, default or None when required)}; kind is float or int.
 SEGMENT_PARAMETERS: dict[str, dict[str, tuple[type, Any]]] = {
