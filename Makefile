@@ -18,7 +18,7 @@ POLICY ?= policies/solo12_flat
 SIM ?= mujoco
 
 .PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-heightmap \
-	eval eval-mujoco eval-classifier eval-table clean
+	eval eval-mujoco eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
 
@@ -76,6 +76,12 @@ eval: setup
 
 eval-table: setup
 	$(ROS_RUN) $(PY) -m evaluation.make_tables $(ARGS)
+
+eval-table-vi: setup
+	$(ROS_RUN) $(PY) -m evaluation.table_vi $(ARGS)
+
+eval-fig5: setup
+	$(ROS_RUN) $(PY) -m evaluation.fig5 $(ARGS)
 
 clean:
 	rm -rf $(WS)/build $(WS)/install $(WS)/log
