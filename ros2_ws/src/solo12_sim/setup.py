@@ -18,7 +18,10 @@ setup(
     zip_safe=True,
     maintainer="SOLO12 stack developers",
     maintainer_email="dev@solo12-stack.org",
-    description="PyBullet simulation node for SOLO12 on generated terrain and evaluation courses, bringup launcher and launch file.",
+    description=(
+        "PyBullet simulation node for SOLO12 on generated terrain and evaluation courses,"
+        " bringup launcher and launch file."
+    ),
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

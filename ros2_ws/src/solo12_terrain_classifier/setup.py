@@ -22,7 +22,10 @@ setup(
     zip_safe=True,
     maintainer="SOLO12 stack developers",
     maintainer_email="dev@solo12-stack.org",
-    description="Terrain generator, height-map sampler and terrain classifier (rule and learned), with heightmap_node and classifier_node.",
+    description=(
+        "Terrain generator, height-map sampler and terrain classifier (rule and learned),"
+        " with heightmap_node and classifier_node."
+    ),
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

@@ -12,11 +12,11 @@ import sys
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from solo12_description.ros_executor import spin_until_shutdown
 from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_text
 
 LATCHED_QOS = QoSProfile(
@@ -47,13 +47,7 @@ def main(args: list[str] | None = None) -> None:
         sys.exit(1)
     rclpy.init(args=args)
     node = DescriptionNode(urdf_text)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

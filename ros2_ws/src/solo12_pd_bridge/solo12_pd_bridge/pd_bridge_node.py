@@ -16,10 +16,10 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
+from solo12_description.ros_executor import spin_until_shutdown
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -43,7 +43,7 @@ class PdBridgeNode(Node):
     def __init__(self) -> None:
         super().__init__("pd_bridge")
         defaults = SafetyConfig()
-        rate_hz = self._param("rate_hz", 200.0, "joint_commands publish rate of the timer (Hz)")
+        rate_hz = self._param("rate_hz", 100.0, "joint_commands publish rate of the timer (Hz)")
         if not rate_hz > 0.0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
         config = SafetyConfig(
@@ -191,13 +191,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"pd_bridge: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

@@ -26,11 +26,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
+from solo12_description.ros_executor import spin_until_shutdown
 
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
@@ -304,13 +304,7 @@ def main(args: list[str] | None = None) -> None:
         rclpy.logging.get_logger("policy_node").fatal(str(exc))
         rclpy.try_shutdown()
         sys.exit(1)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
     if node.loop.error is not None:
         sys.exit(1)
 

@@ -1,1 +1,1 @@
-"""PyBullet simulation node for SOLO12 on generated terrain and evaluation courses, bringup launcher and launch file."""
+"""PyBullet simulation of SOLO12 on generated terrain and courses: sim_node, bringup, launch file."""

@@ -3,7 +3,7 @@
 Physics runs in a dedicated thread in chunks, paced against the wall clock at
 real_time_factor (0: as fast as it can). The thread steps the world up to the
 next publish event, publishes joint_states and imu (joint_state_rate_hz, default
-500) and ground-truth odom (odom_rate_hz, default 200: frame odom -> base_link,
+250) and ground-truth odom (odom_rate_hz, default 100: frame odom -> base_link,
 twist in base_link) on simulated-time deadlines, then sleeps until the wall clock
 catches up. If it falls behind by more than MAX_LAG_S it re-anchors instead of
 bursting to catch up, and the real-time factor on diagnostics shows it.
@@ -24,11 +24,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
+from solo12_description.ros_executor import spin_until_shutdown
 from solo12_pd_bridge.joint_command_codec import CommandError, decode
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -48,8 +48,8 @@ class SimNode(Node):
         gui = self._param("gui", False, "open the PyBullet GUI")
         sensor_noise = self._param("sensor_noise", False, "Gaussian noise on joint states and imu")
         self._rtf = self._param("real_time_factor", 1.0, "sim time per wall time; 0 runs as fast as it can")
-        js_rate_hz = self._param("joint_state_rate_hz", 500.0, "joint_states and imu rate, in sim time (Hz)")
-        odom_rate_hz = self._param("odom_rate_hz", 200.0, "ground-truth odom rate, in sim time (Hz)")
+        js_rate_hz = self._param("joint_state_rate_hz", 250.0, "joint_states and imu rate, in sim time (Hz)")
+        odom_rate_hz = self._param("odom_rate_hz", 100.0, "ground-truth odom rate, in sim time (Hz)")
         seed = self._param("seed", 0, "seed of the sensor noise")
         if not self._rtf >= 0.0:
             raise ValueError(f"real_time_factor must be >= 0, got {self._rtf}")
@@ -289,15 +289,8 @@ def main(args: list[str] | None = None) -> None:
         print(f"sim_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        failed = node._physics_error is not None
-        node.destroy_node()
-        rclpy.try_shutdown()
-    if failed:
+    spin_until_shutdown(node)
+    if node._physics_error is not None:
         sys.exit(1)
 
 

@@ -1,1 +1,1 @@
-"""Terrain generator, height-map sampler and terrain classifier (rule and learned), with heightmap_node and classifier_node."""
+"""Terrain generator, height-map sampler, terrain classifiers; heightmap_node and classifier_node."""

@@ -24,11 +24,11 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import Image
+from solo12_description.ros_executor import spin_until_shutdown
 from std_msgs.msg import String
 
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
@@ -162,19 +162,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"classifier_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # Ctrl-C shuts the context down while a timer or subscription callback
-        # may still be publishing or taking a message; that race is a shutdown,
-        # not a failure. Anything raised while the context is alive is real.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
 
 
 if __name__ == "__main__":

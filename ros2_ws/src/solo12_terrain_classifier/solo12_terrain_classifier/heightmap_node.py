@@ -25,10 +25,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
+from solo12_description.ros_executor import spin_until_shutdown
 
 from solo12_terrain_classifier.courses import load_course
 from solo12_terrain_classifier.height_map_msg import HEIGHT_MAP_FRAME_ID, fill_height_map_image
@@ -168,19 +168,7 @@ def main(args: list[str] | None = None) -> None:
         print(f"heightmap_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(1)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # Ctrl-C shuts the context down while a timer or subscription callback
-        # may still be publishing or taking a message; that race is a shutdown,
-        # not a failure. Anything raised while the context is alive is real.
-        if rclpy.ok():
-            raise
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_until_shutdown(node)
 
 
 if __name__ == "__main__":
