@@ -20,6 +20,7 @@ from solo12_sim.stack_client import StackClient
 from solo12_sim.stack_supervisor import (
     STACK_NODES,
     DomainClaim,
+    NodeSpec,
     StackSupervisor,
     ros_environment,
     stack_nodes,
@@ -33,7 +34,7 @@ SETTLE_AFTER_START_S = 2.0
 # stack every few seconds. The sim stack therefore runs the bridge with 0.25 s watchdogs unless
 # the caller's node_params say otherwise: a dead policy is then damped within ~0.25 s.
 SIM_BRIDGE_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25, "target_timeout_s": 0.25}
-SIM_POLICY_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25}
+SIM_POLICY_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25, "odom_timeout_s": 0.25}
 
 
 class StackError(RuntimeError):
@@ -49,8 +50,12 @@ class StackSession:
         course: str | None = None,
         node_params: Mapping[str, Mapping[str, object]] | None = None,
         env: Mapping[str, str] | None = None,
+        actuator: NodeSpec | None = None,
     ) -> None:
         """node_params: extra parameters by executable name, e.g. {"sim_node": {"gui": True}}.
+
+        actuator: the node that owns the actuators in place of sim_node (e.g. hardware_node);
+        every other node runs unchanged, which is the point of the topic contract.
 
         Domain: domain_id if given, else ROS_DOMAIN_ID of env (or os.environ), else a free one
         of DEFAULT_DOMAIN_IDS, held until stop() so two demos on one machine never meet.
@@ -66,9 +71,10 @@ class StackSession:
         params["policy_node"] = {**SIM_POLICY_PARAMS, **params.get("policy_node", {})}
         node_params = params
         self.domain_id = int(self.env["ROS_DOMAIN_ID"])
-        self.supervisor = StackSupervisor(
-            stack_nodes(policy_dir, course, node_params), Path(log_dir), self.env
-        )
+        specs = stack_nodes(policy_dir, course, node_params)
+        if actuator is not None:
+            specs = [actuator if spec.executable == "sim_node" else spec for spec in specs]
+        self.supervisor = StackSupervisor(specs, Path(log_dir), self.env)
         self.client: StackClient | None = None
 
     # --- lifecycle -------------------------------------------------------------------------------
