@@ -144,8 +144,12 @@ class HardwareNode(Node):
         while not self._stop.is_set():
             now = time.monotonic()
             output = self.loop.step(now)
-            if cycle % self._publish_every == 0:
-                self._publish_sensors(output)
+            if cycle % self._publish_every == 0 and self.context.ok():
+                try:
+                    self._publish_sensors(output)
+                except Exception:
+                    if self.context.ok():  # a real failure, not Ctrl-C tearing the context down
+                        raise
             cycle += 1
             with self._stats_lock:
                 self._periods_s.append(now - last)

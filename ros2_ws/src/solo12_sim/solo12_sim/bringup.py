@@ -15,8 +15,8 @@ writes the tracking plot and prints the summary as its last line:
     distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
 
 ROS_DOMAIN_ID: the environment's if set, else stack_supervisor.DEFAULT_DOMAIN_ID.
-Exit code 0 after a run (whatever the figures), 1 when the stack failed to come up
-or a node died, 130 on Ctrl-C.
+Exit code 0 after a run (whatever the figures) and after Ctrl-C (a user's ordinary
+stop, as for every node of the stack), 1 when the stack failed to come up or a node died.
 """
 
 from __future__ import annotations
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         status.end()
         print("interrupted: shutting the stack down", flush=True)
-        exit_code = 130
+        exit_code = 0
     finally:
         loop_hz = targets_rate_hz(session, window)
         codes = session.stop()
