@@ -77,11 +77,20 @@ def log_of(session: StackSession, label: str) -> str:
 def test_walk_forward_and_stop(walking_stack):
     s = walking_stack
     c = s.require_client()
-    x0, y0 = c.base.x_m, c.base.y_m
-    hold(s, (0.4, 0.0, 0.0), 6.0)
-    # 0.4 m/s for 6 s is 2.4 m; the first second is acceleration: ask for at least 1.5 m, forward.
-    assert c.base.x_m - x0 > 1.5 and upright(s), (c.base, log_of(s, "pd_bridge_node")[-500:])
-    assert abs(c.base.y_m - y0) < 0.6
+    # Progress in the robot's own frame: a forward command moves the body along its heading,
+    # which may itself wander a little (yaw-rate tracking error), so world y is no measure.
+    forward_m = lateral_m = 0.0
+    last = c.base
+    for _ in range(6 * 20):  # 0.4 m/s for 6 s is 2.4 m
+        hold(s, (0.4, 0.0, 0.0), 0.05)
+        now = c.base
+        dx, dy = now.x_m - last.x_m, now.y_m - last.y_m
+        forward_m += dx * math.cos(now.yaw_rad) + dy * math.sin(now.yaw_rad)
+        lateral_m += -dx * math.sin(now.yaw_rad) + dy * math.cos(now.yaw_rad)
+        last = now
+    # The first second is acceleration: ask for at least 1.5 m forward, and mostly forward.
+    assert forward_m > 1.5 and upright(s), (forward_m, c.base, log_of(s, "pd_bridge_node")[-500:])
+    assert abs(lateral_m) < 0.25 * forward_m, f"{lateral_m:.2f} m sideways for {forward_m:.2f} m forward"
     hold(s, (0.0, 0.0, 0.0), 1.5)  # decelerate
     assert mean_speed_mps(s, 2.0) < 0.1  # stopped: under 20 cm in 2 s
     assert upright(s) and c.bridge_state == "walking"
