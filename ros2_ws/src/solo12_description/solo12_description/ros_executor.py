@@ -15,12 +15,16 @@ is a shutdown, not a failure. Anything raised while the context is alive is real
 
 from __future__ import annotations
 
+import time
+
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 SPIN_SLICE_S = 0.1
+# A callback can fail a moment before Ctrl-C's shutdown shows in context.ok().
+SHUTDOWN_GRACE_S = 0.5
 
 
 def spin_until_shutdown(node: Node) -> None:
@@ -33,9 +37,19 @@ def spin_until_shutdown(node: Node) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if node.context.ok():
+        if not _shutting_down(node):
             raise
     finally:
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=node.context)
+
+
+def _shutting_down(node: Node) -> bool:
+    """True when the context is (or within SHUTDOWN_GRACE_S becomes) shut down."""
+    deadline = time.monotonic() + SHUTDOWN_GRACE_S
+    while node.context.ok():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True

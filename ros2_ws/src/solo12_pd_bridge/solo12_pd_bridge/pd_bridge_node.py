@@ -187,6 +187,9 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = PdBridgeNode()
+    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
+        rclpy.try_shutdown()
+        return
     except ValueError as error:  # bad parameters: say which, exit once (no crash loop)
         print(f"pd_bridge: {error}", file=sys.stderr)
         rclpy.try_shutdown()

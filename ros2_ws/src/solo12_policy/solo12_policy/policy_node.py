@@ -107,6 +107,7 @@ class PolicyNode(Node):
         self.latency_ms = RollingStats(window)  # joint state received -> targets published
         self.rejected = dict.fromkeys(INPUTS, 0)
         self.last_rejection = dict.fromkeys(INPUTS, "")
+        self._last_reject_log_s = dict.fromkeys(INPUTS, -float("inf"))
         self.published = 0
         self.withheld = 0
         self.last_withheld_reason = ""
@@ -149,7 +150,12 @@ class PolicyNode(Node):
     def _reject(self, source: str, reason: str) -> None:
         self.rejected[source] += 1
         self.last_rejection[source] = reason
-        self.get_logger().warn(f"rejected {source}: {reason}", throttle_duration_sec=LOG_THROTTLE_S)
+        # Throttled per input, not per call site: rclpy throttles by call site, so a flood of bad
+        # joint_states would otherwise hide the first bad cmd_vel for a second.
+        now_s = time.monotonic()
+        if now_s - self._last_reject_log_s[source] >= LOG_THROTTLE_S:
+            self._last_reject_log_s[source] = now_s
+            self.get_logger().warn(f"rejected {source}: {reason}")
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -300,6 +306,9 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = PolicyNode()
+    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
+        rclpy.try_shutdown()
+        return
     except PolicyLoadError as exc:
         rclpy.logging.get_logger("policy_node").fatal(str(exc))
         rclpy.try_shutdown()

@@ -285,6 +285,9 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = SimNode()
+    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
+        rclpy.try_shutdown()
+        return
     except (ValueError, FileNotFoundError, RuntimeError) as error:  # bad parameter or course: exit once
         print(f"sim_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()

@@ -158,6 +158,9 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = ClassifierNode()
+    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
+        rclpy.try_shutdown()
+        return
     except (ValueError, FileNotFoundError) as error:
         print(f"classifier_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()

@@ -164,6 +164,9 @@ def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     try:
         node = HeightMapNode()
+    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
+        rclpy.try_shutdown()
+        return
     except ValueError as error:
         print(f"heightmap_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()
