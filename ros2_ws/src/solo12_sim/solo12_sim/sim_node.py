@@ -23,12 +23,12 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_params import declare_param
 from solo12_pd_bridge.joint_command_codec import CommandError, decode
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -96,14 +96,7 @@ class SimNode(Node):
         )
 
     def _param(self, name: str, default, description: str):
-        if isinstance(default, float):  # accept `-p rate:=200` as well as 200.0
-            descriptor = ParameterDescriptor(description=description, dynamic_typing=True)
-            value = self.declare_parameter(name, default, descriptor).value
-            try:
-                return float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"parameter {name} must be a number, got {value!r}") from None
-        return self.declare_parameter(name, default, ParameterDescriptor(description=description)).value
+        return declare_param(self, name, default, description)
 
     # ----- physics thread
 
