@@ -40,6 +40,7 @@ from training.tasks import EnvConfig
 ENV_DEFAULTS = EnvConfig()
 DECIDE_EVERY_STEPS = 50  # check for final outcomes every 0.5 s of simulated time
 LEVEL_TOLERANCE_M = 1e-9
+TERRAIN_GEOM = "terrain"
 
 
 def is_level_at_zero(course: Course) -> bool:
@@ -51,15 +52,15 @@ def build_course_backend(course: Course, num_envs: int, nthread: int = 2) -> Muj
     """The training model on the course's ground, as a rollout backend.
 
     A level course at z = 0 gets the model's floor plane, the ground the flat task trains on;
-    any other course its HeightField as an hfield. On an hfield MuJoCo makes several contacts
-    per foot sphere (one per prism it touches: ~4 against 1 on the plane), and a policy trained
-    on the plane was measured to walk on the plane but not on a level hfield; the planar row
-    must measure walking, not that contact difference.
+    any other course its HeightField as an hfield with the training's heightfield contact
+    settings (mujoco_model.use_heightfield_contacts: the prisms of an hfield add tilted contacts
+    per foot sphere that the plane has not).
     """
     level = is_level_at_zero(course)
     spec = mujoco_model.build_spec(floor=level, timestep_s=ENV_DEFAULTS.physics_dt_s)
     if not level:
-        add_heightfield_to_mjspec(spec, course.field)
+        add_heightfield_to_mjspec(spec, course.field, name=TERRAIN_GEOM)
+        mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
     add_contact_sensors(spec)
     model = spec.compile()
     disable_self_collisions(model)

@@ -47,7 +47,7 @@ class Solo12Env(VecEnv):
         self.curriculum = TerrainCurriculum(self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s)
         if backend is None:
             spec = mujoco_model.build_spec(
-                floor=self.terrain.is_flat, timestep_s=cfg.physics_dt_s, collision_model=cfg.collision_model
+                floor=self.terrain.has_plane, timestep_s=cfg.physics_dt_s, collision_model=cfg.collision_model
             )
             self.terrain.attach_to_spec(spec)
             add_contact_sensors(spec)

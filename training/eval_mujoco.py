@@ -6,7 +6,8 @@ friction randomisation. 10 episodes of 20 s run side by side; each gets a seeded
 (vx, vy, yaw rate) command, a new one after 10 s. Tracking errors are the mean absolute error of
 body vx, vy (together) and yaw rate against the command, counted from 1 s after each command
 change until the episode ends or the robot falls. Last line:
-`falls=... lin_vel_err_mps=... yaw_err_radps=...`.
+`falls=... lin_vel_err_mps=... yaw_err_radps=...`. `--ground hfield` runs the same on a level MuJoCo
+heightfield with the terrain tasks' contact settings and collision geometry.
 """
 
 import argparse
@@ -22,11 +23,21 @@ from training.randomisation import RandomisationConfig
 from training.tasks import get_task
 
 SETTLE_S = 1.0
+GROUNDS = {"plane": "flat", "hfield": "level_hfield"}  # -> EnvConfig.terrain
+HFIELD_COLLISION_MODEL = get_task("rough").env.collision_model  # as the terrain tasks
 
 
 def evaluate(
-    policy_dir: str, episodes: int = 10, episode_s: float = 20.0, seed: int = 0, nthread: int = 2
+    policy_dir: str,
+    episodes: int = 10,
+    episode_s: float = 20.0,
+    seed: int = 0,
+    nthread: int = 2,
+    ground: str = "plane",
 ) -> dict[str, float]:
+    """ground: "plane" (the flat task's floor) or "hfield" (level heightfield, terrain contacts)."""
+    if ground not in GROUNDS:
+        raise ValueError(f"ground {ground!r}: expected one of {sorted(GROUNDS)}")
     bundle = load_bundle(policy_dir)
     terms = bundle.term_names  # a height-map policy sees the flat map of the flat terrain
     base = get_task("flat").env
@@ -40,6 +51,8 @@ def evaluate(
         commands=CommandRanges(heading_mode_probability=0.0),
         seed=seed,
         nthread=nthread,
+        terrain=GROUNDS[ground],
+        collision_model=HFIELD_COLLISION_MODEL if ground == "hfield" else base.collision_model,
     )
     env = Solo12Env(cfg)
     steps = env.max_episode_length
@@ -85,9 +98,13 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--episode-s", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--ground", choices=sorted(GROUNDS), default="plane",
+        help="plane: the flat task's floor; hfield: a level heightfield with the terrain tasks' contacts",
+    )
     args = p.parse_args()
-    r = evaluate(args.policy, args.episodes, args.episode_s, args.seed)
-    print(f"policy={args.policy} episodes={r['episodes']}")
+    r = evaluate(args.policy, args.episodes, args.episode_s, args.seed, ground=args.ground)
+    print(f"policy={args.policy} episodes={r['episodes']} ground={args.ground}")
     lin, yaw = r["lin_vel_err_mps"], r["yaw_err_radps"]
     print(f"falls={r['falls']} lin_vel_err_mps={lin:.3f} yaw_err_radps={yaw:.3f}")
 

@@ -26,7 +26,7 @@ class EnvConfig:
     episode_length_s: float = 20.0
     nthread: int = 2
     obs_terms: tuple[str, ...] = BASELINE_TERMS
-    terrain: str = "flat"  # "flat" or "matrix" (the 10 x 20 curriculum matrix)
+    terrain: str = "flat"  # terrain_curriculum.TERRAIN_KINDS: "flat", "level_hfield", "matrix" (10 x 20)
     # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS): meshes
     # against a heightfield cost ~20x a plane, so the terrain tasks collide with primitives.
     collision_model: str = "meshes"
@@ -104,6 +104,8 @@ class TaskConfig:
     description: str = ""
 
 
+# Feet air time on in every CPU task (the flat seed of the terrain tasks learned its gait with it),
+# so the ablations differ only in the height map and the adaptive tables.
 AIR_TIME_ON = (("reward_feet_air_time", 2.0),)
 
 
@@ -137,6 +139,7 @@ TASKS: dict[str, TaskConfig] = {
         5000,
         "Paper setting: terrain matrix, height map, per-class reward tables from the classifier.",
         obs_terms=FULL_TERMS,
+        reward_overrides=AIR_TIME_ON,
         terrain="matrix",
         collision_model="primitives",
         adaptive_rewards=True,
@@ -145,6 +148,7 @@ TASKS: dict[str, TaskConfig] = {
         "baseline",
         5000,
         "Ablation: terrain matrix, no height map, no adaptive rewards.",
+        reward_overrides=AIR_TIME_ON,
         terrain="matrix",
         collision_model="primitives",
     ),
@@ -153,6 +157,7 @@ TASKS: dict[str, TaskConfig] = {
         5000,
         "Ablation: terrain matrix, height map, no adaptive rewards.",
         obs_terms=FULL_TERMS,
+        reward_overrides=AIR_TIME_ON,
         terrain="matrix",
         collision_model="primitives",
     ),

@@ -7,6 +7,7 @@ heading is quantised to 45 degrees so it points along one of the eight radial co
 """
 
 import numpy as np
+from solo12_description import mujoco_model
 from solo12_description.constants import HEIGHT_MAP_SIZE
 from solo12_terrain_classifier import terrain as terrain_gen
 from solo12_terrain_classifier.classes import CLASS_ID
@@ -15,12 +16,14 @@ from solo12_terrain_classifier.heightmap import HeightMapSampler
 
 NARROW_TYPES = ("trench", "bridge")
 MAX_INIT_LEVEL = 2
+TERRAIN_GEOM = "terrain"
 
 
 class FlatTerrain:
     """Infinite plane at z = 0 (the model's floor geom): every env spawns at the origin of its own world."""
 
     is_flat = True
+    has_plane = True  # build_spec(floor=True)
     rows = 1
 
     def attach_to_spec(self, spec) -> None:
@@ -36,10 +39,30 @@ class FlatTerrain:
         return np.full(len(height_maps_m), CLASS_ID["flat"], dtype=np.int64)
 
 
+class LevelHeightfieldTerrain(FlatTerrain):
+    """Level ground at z = 0 as a MuJoCo heightfield (the terrain tasks' contact model) instead of
+    the plane: shows what the heightfield contact does to a gait, apart from any terrain shape."""
+
+    has_plane = False
+    HALF_SIZE_M = 30.0  # > 20 s at the fastest Table V command from the origin
+    CELL_SIZE_M = 0.05  # the terrain matrix's (generate_terrain_matrix default)
+
+    def attach_to_spec(self, spec) -> None:
+        from solo12_terrain_classifier import engines
+        from solo12_terrain_classifier.heightfield import HeightField
+
+        n = int(round(2 * self.HALF_SIZE_M / self.CELL_SIZE_M)) + 1
+        zeros = np.zeros((n, n), dtype=np.float32)
+        field = HeightField(zeros, self.CELL_SIZE_M, (-self.HALF_SIZE_M,) * 2, zeros.astype(np.uint8))
+        engines.add_heightfield_to_mjspec(spec, field, name=TERRAIN_GEOM)
+        mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
+
+
 class MatrixTerrain:
     """The shared generator's terrain matrix as a MuJoCo heightfield, sampler and classifier."""
 
     is_flat = False
+    has_plane = False
 
     def __init__(self, seed: int) -> None:
         self.matrix = terrain_gen.generate_terrain_matrix(rows=10, cols=20, seed=seed)
@@ -51,7 +74,8 @@ class MatrixTerrain:
     def attach_to_spec(self, spec) -> None:
         from solo12_terrain_classifier import engines  # imported late: only the rough tasks need it
 
-        engines.add_heightfield_to_mjspec(spec, self.field)
+        engines.add_heightfield_to_mjspec(spec, self.field, name=TERRAIN_GEOM)
+        mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
         return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
@@ -63,12 +87,17 @@ class MatrixTerrain:
         return np.asarray(self.classifier.classify(height_maps_m), dtype=np.int64)
 
 
+TERRAIN_KINDS = ("flat", "level_hfield", "matrix")
+
+
 def make_terrain(kind: str, rng: np.random.Generator) -> FlatTerrain | MatrixTerrain:
     if kind == "flat":
         return FlatTerrain()
+    if kind == "level_hfield":
+        return LevelHeightfieldTerrain()
     if kind == "matrix":
         return MatrixTerrain(seed=int(rng.integers(0, 2**31 - 1)))
-    raise ValueError(f"unknown terrain {kind!r}; expected 'flat' or 'matrix'")
+    raise ValueError(f"unknown terrain {kind!r}; expected one of {TERRAIN_KINDS}")
 
 
 class TerrainCurriculum:

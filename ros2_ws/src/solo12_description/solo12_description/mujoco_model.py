@@ -76,6 +76,15 @@ FRICTION_MODELS = ("noslip", "elliptic")
 # above the foot sphere, so only the feet touch the ground when walking).
 COLLISION_MODELS = ("meshes", "primitives")
 NOSLIP_ITERATIONS = 3
+# Heightfield ground. MuJoCo collides a foot sphere with every triangular prism of an hfield it
+# overlaps; near a cell edge some of those contacts sit on the prisms' side walls, with normals
+# tilted 30-90 degrees, beside the true upward one. The no-slip pass then pins the foot against
+# those walls, and the default soft contact (3 mm deep under load) reaches more of them.
+# Measured with policies/solo12_flat (trained on the plane) on a level 5 cm hfield, 10 x 20 s
+# of eval-mujoco: noslip + solref 0.02: 7 falls; no noslip: 2 falls; no noslip + solref 0.01:
+# 0 falls, lin_vel_err 0.053 m/s (plane: 0.035); a box floor behaves exactly like the plane.
+# solref 0.01 s is 2 x the 5 ms training step, the stiffest MuJoCo keeps stable.
+HFIELD_SOLREF = (0.01, 1.0)
 ELLIPTIC_IMPRATIO = 100.0
 
 
@@ -254,6 +263,19 @@ def build_spec(
     home_qpos = np.concatenate([[0.0, 0.0, C.SPAWN_HEIGHT_M, 1.0, 0.0, 0.0, 0.0], C.NOMINAL_JOINT_POS])
     spec.add_key(name=HOME_KEY, qpos=home_qpos.tolist(), ctrl=C.NOMINAL_JOINT_POS.tolist())
     return spec
+
+
+def use_heightfield_contacts(spec: mujoco.MjSpec, geom_name: str) -> None:
+    """Contact settings for a heightfield ground geom (see HFIELD_SOLREF): no no-slip pass, and the
+    geom's stiffer solref, friction and condim decide its contacts (priority over the robot's)."""
+    spec.option.noslip_iterations = 0
+    geom = spec.geom(geom_name)
+    if geom is None or geom.type != mujoco.mjtGeom.mjGEOM_HFIELD:
+        raise ValueError(f"{geom_name!r} is not a heightfield geom of this spec")
+    geom.priority = 1
+    geom.solref = list(HFIELD_SOLREF)
+    geom.friction = list(FRICTION)
+    geom.condim = CONDIM
 
 
 def build_model(**kw) -> mujoco.MjModel:
