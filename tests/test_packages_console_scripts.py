@@ -6,8 +6,9 @@ is looked up the way `ros2 run PKG EXE` does (the first AMENT_PREFIX_PATH
 entry whose ament index lists PKG, then lib/PKG/EXE), started with that
 install's environment on the test's own ROS domain, and interrupted with
 SIGINT once it is up. A node must then exit 0 within 5 s, without a Python
-traceback. An executable that cannot run here (e.g. a hardware driver with no
-robot) may instead exit by itself, non-zero, with a short reason.
+traceback or a callback exception logged by the executor. An executable that
+cannot run here (e.g. a hardware driver with no robot) may instead exit by
+itself, non-zero, with a short reason.
 
 The list of executables is read from the setup.py files, so it grows by itself
 as nodes land.
@@ -177,6 +178,10 @@ def test_console_script_runs_and_stops_cleanly(
             pytest.fail(f"{package}/{executable} still running {SIGINT_EXIT_TIMEOUT_S} s after SIGINT")
         output = log_path.read_text(errors="replace")
         assert "Traceback" not in output, f"{package}/{executable} printed a traceback:\n{output[-3000:]}"
+        # The EventsExecutor logs "Exception in '...' callback" when Ctrl-C interrupts a callback.
+        assert "Exception in" not in output, (
+            f"{package}/{executable} logged a callback exception:\n{output[-3000:]}"
+        )
         assert rc == 0, f"{package}/{executable} exited {rc} on SIGINT (must be 0):\n{output[-3000:]}"
     finally:
         if proc.poll() is None:

@@ -99,7 +99,9 @@ def main() -> None:
     p.add_argument("--episode-s", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--ground", choices=sorted(GROUNDS), default="plane",
+        "--ground",
+        choices=sorted(GROUNDS),
+        default="plane",
         help="plane: the flat task's floor; hfield: a level heightfield with the terrain tasks' contacts",
     )
     args = p.parse_args()
