@@ -44,6 +44,17 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=3, help="PPO iterations for the end-to-end figure")
     p.add_argument("--paper-nets", action="store_true", help="use the paper's [512, 256, 128] PPO settings")
     p.add_argument("--task", default="flat")
+    p.add_argument(
+        "--actor-from",
+        default=None,
+        help="rsl_rl checkpoint to act with (default: the untrained actor, init std 1: flailing robots)",
+    )
+    p.add_argument(
+        "--update-threads",
+        type=int,
+        default=None,
+        help="torch threads in the PPO update (default: the train default)",
+    )
     args = p.parse_args()
     torch.set_num_threads(args.torch_threads)
     task = get_task(args.task, num_envs=args.envs, nthread=args.threads)
@@ -51,7 +62,9 @@ def main() -> None:
         task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
     env = Solo12Env(task.env)
     with contextlib.redirect_stdout(io.StringIO()):
-        runner = make_runner(task, env, None, None)
+        runner = make_runner(task, env, None, None, update_threads=args.update_threads)
+        if args.actor_from:
+            runner.load(args.actor_from, load_cfg={"actor": True, "critic": True})
     policy = runner.alg
 
     timed = _TimedBackend(env.backend)

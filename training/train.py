@@ -40,13 +40,34 @@ def _jsonable(obj):
 
 
 def make_runner(
-    task: TaskConfig, env: Solo12Env, log_dir: Path | None, save_interval: int | None
+    task: TaskConfig,
+    env: Solo12Env,
+    log_dir: Path | None,
+    save_interval: int | None,
+    update_threads: int | None = None,
 ) -> OnPolicyRunner:
+    """rsl_rl's OnPolicyRunner on the CPU; update_threads: torch threads inside the PPO update only
+    (the physics threads are idle then), None keeps the process setting."""
     cfg = copy.deepcopy(task.ppo)
     if save_interval is not None:
         cfg["save_interval"] = save_interval
     cfg["run_name"] = task.name
-    return OnPolicyRunner(env, cfg, str(log_dir) if log_dir else None, device="cpu")
+    runner = OnPolicyRunner(env, cfg, str(log_dir) if log_dir else None, device="cpu")
+    if update_threads is not None:
+        runner.alg.update = _with_torch_threads(runner.alg.update, update_threads)
+    return runner
+
+
+def _with_torch_threads(fn, threads: int):
+    def call(*args, **kwargs):
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            torch.set_num_threads(before)
+
+    return call
 
 
 def install_progress_hooks(runner: OnPolicyRunner, env: Solo12Env, bar: tqdm) -> None:
