@@ -161,6 +161,47 @@ def test_command_timeout_switches_to_damping_within_one_cycle():
     assert loop.step(0.052).state is LoopState.SAFETY
 
 
+def run_cycles(loop: HardwareLoop, first_ms: int, last_ms: int) -> LoopState:
+    """Cycles 1 ms apart from first_ms to last_ms (inclusive); the last cycle's state."""
+    for ms in range(first_ms, last_ms + 1):
+        state = loop.step(ms * 1e-3).state
+    return state
+
+
+def test_a_stall_of_the_loop_itself_does_not_age_the_command():
+    """A 300 ms gap between cycles (the process descheduled): nobody could take a command in."""
+    loop, _ = make_loop()
+    loop.set_command(hold(), 0.0)
+    run_cycles(loop, 1, 10)
+    out = loop.step(0.310)  # 300 ms gap: the command is 10 ms old in loop time, not 310 ms
+    assert out.state is LoopState.ACTIVE and loop.loop_stalls == 1
+    assert run_cycles(loop, 311, 349) is LoopState.ACTIVE  # 10 + 39 = 49 ms: still fine
+    out = loop.step(0.351)  # 51 ms of running loop without a command: the bridge is gone
+    assert out.state is LoopState.SAFETY
+    assert out.safety_reason == (
+        "no joint_commands for 51 ms (timeout 50 ms, 300 ms of loop stalls not counted)"
+    )
+
+
+def test_a_command_taken_in_during_a_stall_ages_from_its_arrival():
+    loop, _ = make_loop()
+    loop.set_command(hold(), 0.0)
+    loop.step(0.010)
+    loop.set_command(hold(), 0.200)  # the ROS thread ran during the loop's 300 ms gap
+    # Not counted: 0.310 - 0.200 = 110 ms of the gap after the arrival; age 0 at 0.310.
+    assert loop.step(0.310).state is LoopState.ACTIVE
+    assert run_cycles(loop, 311, 359) is LoopState.ACTIVE  # 49 ms
+    assert loop.step(0.361).state is LoopState.SAFETY  # 51 ms of running loop since 0.310
+
+
+def test_gaps_up_to_20_ms_are_cycles_and_age_the_command():
+    loop, _ = make_loop()
+    loop.set_command(hold(), 0.0)
+    for now_s in (0.0, 0.020, 0.040):  # 20 ms gaps: late cycles, not stalls
+        assert loop.step(now_s).state is LoopState.ACTIVE
+    assert loop.step(0.051).state is LoopState.SAFETY and loop.loop_stalls == 0
+
+
 def test_no_command_yet_is_passive_not_safety():
     loop, adapter = make_loop()
     out = loop.step(10.0)

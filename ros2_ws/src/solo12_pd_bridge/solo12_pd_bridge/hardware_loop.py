@@ -11,7 +11,12 @@ controller's behaviour) is latched until the node restarts. It is entered on:
 any adapter error (driver error, comms timeout, ODRI's own limit checks), a
 joint position outside the limits, a joint velocity above the limit, a
 non-finite reading, or no command for longer than command_timeout_s once
-commands have flowed. Torque stays off until calibration has succeeded (and,
+commands have flowed. That age counts only time the loop itself ran: a gap
+between two cycles longer than LOOP_STALL_S (the whole process descheduled,
+so nobody could have taken a command in) is left out of it and counted in
+`loop_stalls`. On the robot such a stall also starves the drivers, whose own
+command timeout (ODRI) then trips; a dead bridge is still caught after
+command_timeout_s of running loop. Torque stays off until calibration has succeeded (and,
 on real hardware, the offsets are marked measured): commands are then
 ignored and counted, and a zero command keeps the drivers' watchdog fed.
 """
@@ -29,6 +34,9 @@ from solo12_description import constants as C
 from solo12_pd_bridge.hardware_config import HardwareConfig
 from solo12_pd_bridge.joint_command_codec import JointCommand
 from solo12_pd_bridge.joint_order import clip_to_joint_limits
+
+# A gap between two cycles above this (20 cycles at 1 kHz) is a stall of the loop itself.
+LOOP_STALL_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -162,6 +170,9 @@ class HardwareLoop:
         self._lock = threading.Lock()  # commands arrive on the ROS thread
         self._command: JointCommand | None = None
         self._command_time_s: float | None = None
+        self._stalled_since_command_s = 0.0  # loop-stall time since the last command (not its age)
+        self._last_step_s: float | None = None
+        self.loop_stalls = 0
         self._calibrated = False
         self._safety_reason = ""
         self.torque_off_reason = "not calibrated"
@@ -214,6 +225,7 @@ class HardwareLoop:
                 return False
             self._command = command
             self._command_time_s = now_s
+            self._stalled_since_command_s = 0.0
             return True
 
     # ---- the cycle ---------------------------------------------------------------------
@@ -221,6 +233,7 @@ class HardwareLoop:
     def step(self, now_s: float) -> LoopOutput:
         """Read, check, send: one 1 kHz cycle. Never raises on bad data; goes to safety instead."""
         self.cycles += 1
+        self._note_stall(now_s)
         reading = self.adapter.read()
         q = self.map.joint_positions(reading.motor_positions_rad)
         dq = self.map.joint_rates(reading.motor_velocities_rad_s)
@@ -254,6 +267,16 @@ class HardwareLoop:
             safety_reason=self._safety_reason,
         )
 
+    def _note_stall(self, now_s: float) -> None:
+        """A long gap since the last cycle: the part after the last command does not age it."""
+        last_step_s, self._last_step_s = self._last_step_s, now_s
+        if last_step_s is None or now_s - last_step_s <= LOOP_STALL_S:
+            return
+        self.loop_stalls += 1
+        with self._lock:
+            if self._command_time_s is not None:
+                self._stalled_since_command_s += now_s - max(last_step_s, self._command_time_s)
+
     def _check(self, reading: RobotReading, q: np.ndarray, dq: np.ndarray, now_s: float) -> None:
         if self._safety_reason:
             return
@@ -283,11 +306,15 @@ class HardwareLoop:
             )
             return
         with self._lock:
-            last = self._command_time_s
-        if last is not None and now_s - last > self.config.command_timeout_s:
+            last, stalled_s = self._command_time_s, self._stalled_since_command_s
+        if last is None:
+            return
+        age_s = now_s - last - stalled_s
+        if age_s > self.config.command_timeout_s:
+            stalls = f", {1e3 * stalled_s:.0f} ms of loop stalls not counted" if stalled_s else ""
             self.trigger_safety(
-                f"no joint_commands for {1e3 * (now_s - last):.0f} ms "
-                f"(timeout {1e3 * self.config.command_timeout_s:.0f} ms)"
+                f"no joint_commands for {1e3 * age_s:.0f} ms "
+                f"(timeout {1e3 * self.config.command_timeout_s:.0f} ms{stalls})"
             )
 
     def _bounded(self, command: JointCommand) -> JointCommand:

@@ -5,10 +5,17 @@ the adapter (parameter `adapter`: odri | pybullet), wait for the drivers,
 calibrate the encoders. Any failure there prints one line, the reason and the
 fix, and exits with code 1 (no robot, no interface, no permission, drivers not
 ready, calibration failed). Then a dedicated thread runs HardwareLoop.step()
-at 1 kHz and publishes joint_states and imu (and odom when the adapter has a
-ground truth: with PyBullet; on the real robot odom comes from an estimator
-or motion capture, not from this node); the ROS thread takes joint_commands
-and publishes diagnostics at 1 Hz and hardware/state when it changes.
+at 1 kHz (sleeping until each cycle's deadline; more than 10 cycles behind, it
+restarts the schedule rather than bursting) and publishes joint_states and imu
+(and odom when the adapter has a ground truth: with PyBullet; on the real robot
+odom comes from an estimator or motion capture, not from this node); the ROS
+thread (solo12_description.ros_executor, like every node) takes joint_commands
+and publishes diagnostics at 1 Hz and hardware/state when it changes. If the
+loop thread fails, the robot is put in safety mode and the node exits with 1.
+
+With adapter=pybullet the simulated drivers follow the wall clock, not the
+loop's cycle count (pybullet_robot_adapter), as real drivers do; diagnostics
+then carry the simulation's real-time factor and the time it dropped.
 """
 
 from __future__ import annotations
@@ -20,11 +27,12 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
+from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_params import declare_param
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -33,6 +41,8 @@ from solo12_pd_bridge.hardware_config import ConfigError, HardwareConfig, defaul
 from solo12_pd_bridge.hardware_loop import AdapterError, HardwareLoop, LoopOutput, LoopState, RobotAdapter
 
 ADAPTERS = ("odri", "pybullet")
+SCHEDULE_RESET_CYCLES = 10  # this many cycles behind: restart the schedule instead of bursting
+STOP_DAMPING_CYCLES = 100  # on the way out: damping this long before the zero command
 SENSOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(
@@ -52,24 +62,28 @@ def make_adapter(name: str, config: HardwareConfig) -> RobotAdapter:
     if name == "pybullet":
         from solo12_sim.pybullet_robot_adapter import PyBulletRobotAdapter
 
-        return PyBulletRobotAdapter(config)
+        # The simulated drivers keep wall time whatever this loop's rate does, as real ones do.
+        return PyBulletRobotAdapter(config, lock_to_wall_clock=True)
     raise StartupError(f"parameter adapter={name!r}: expected one of {ADAPTERS}")
 
 
 class HardwareNode(Node):
     def __init__(self) -> None:
         super().__init__("hardware_node")
-        self.declare_parameter(
-            "config", "", _desc("robot YAML; empty: the installed config/solo12_hardware.yaml")
+        self._config_path = declare_param(
+            self, "config", "", "robot YAML; empty: the installed config/solo12_hardware.yaml"
         )
-        self.declare_parameter(
-            "adapter", "odri", _desc("odri (the real SOLO12) or pybullet (simulated stand-in)")
+        self._adapter_name = declare_param(
+            self, "adapter", "odri", "odri (the real SOLO12) or pybullet (simulated stand-in)"
         )
-        self.declare_parameter(
-            "loop_rate_hz", 1000.0, _desc("control cycle rate (Hz); the master board runs 1 kHz")
+        self._rate_hz = declare_param(
+            self, "loop_rate_hz", 1000.0, "control cycle rate (Hz); the master board runs 1 kHz"
         )
-        self.declare_parameter(
-            "publish_rate_hz", 500.0, _desc("joint_states / imu / odom rate (Hz), <= loop rate")
+        self._publish_hz = declare_param(
+            self, "publish_rate_hz", 500.0, "joint_states / imu rate (Hz), <= loop_rate_hz"
+        )
+        self._odom_hz = declare_param(
+            self, "odom_rate_hz", 100.0, "ground-truth odom rate (Hz, pybullet only), <= publish_rate_hz"
         )
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
@@ -81,23 +95,29 @@ class HardwareNode(Node):
         self._periods_s: list[float] = []
         self._overruns = 0
         self._published_state = ""
+        self._loop_error = ""  # why the loop thread stopped, if it failed
+        self._last_physics: tuple[float, float] | None = None  # (wall s, sim s) at the last diagnostics
 
     # ---- start-up (main thread, before spinning) -----------------------------------------
 
     def start(self) -> None:
         """Config, adapter, drivers, calibration; raises StartupError with the one-line reason."""
-        path = self.get_parameter("config").value or str(default_config_path())
+        path = self._config_path or str(default_config_path())
         try:
             config = load_config(path)
         except ConfigError as error:
             raise StartupError(str(error)) from None
-        rate = float(self.get_parameter("loop_rate_hz").value)
-        publish = float(self.get_parameter("publish_rate_hz").value)
-        if not (0.0 < publish <= rate <= 2000.0):
-            raise StartupError(f"need 0 < publish_rate_hz ({publish:g}) <= loop_rate_hz ({rate:g}) <= 2000")
+        rate, publish, odom = self._rate_hz, self._publish_hz, self._odom_hz
+        if not (0.0 < odom <= publish <= rate <= 2000.0):
+            raise StartupError(
+                f"need 0 < odom_rate_hz ({odom:g}) <= publish_rate_hz ({publish:g}) "
+                f"<= loop_rate_hz ({rate:g}) <= 2000"
+            )
         self._cycle_s = 1.0 / rate
         self._publish_every = max(1, round(rate / publish))
-        name = self.get_parameter("adapter").value
+        # Odom goes out with a sensor publication: a whole multiple of its period.
+        self._odom_every = self._publish_every * max(1, round(publish / odom))
+        name = self._adapter_name
         self.adapter = make_adapter(name, config)
         try:
             self.adapter.initialise()
@@ -117,11 +137,17 @@ class HardwareNode(Node):
 
         self._joint_pub = self.create_publisher(JointState, "joint_states", SENSOR_QOS)
         self._imu_pub = self.create_publisher(Imu, "imu", SENSOR_QOS)
+        # Reused messages: filling fields is cheaper than building hundreds of messages a second.
+        self._joint_msg = JointState(name=list(C.JOINT_NAMES))
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = "base_link"
         self._odom_pub = None
         if self.adapter.ground_truth() is not None:
             from nav_msgs.msg import Odometry
 
-            self._odom_msg_type = Odometry
+            self._odom_msg = Odometry()
+            self._odom_msg.header.frame_id = "odom"
+            self._odom_msg.child_frame_id = "base_link"
             self._odom_pub = self.create_publisher(Odometry, "odom", SENSOR_QOS)
         self._state_pub = self.create_publisher(String, "hardware/state", LATCHED_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
@@ -130,14 +156,29 @@ class HardwareNode(Node):
         self._publish_state()
         self._thread = threading.Thread(target=self._run, name="hardware_loop", daemon=True)
         self._thread.start()
+        odom_source = (
+            f"ground truth {rate / self._odom_every:g} Hz" if self._odom_pub else "none (estimator or mocap)"
+        )
         self.get_logger().info(
             f"running: adapter={name}, config={path}, {rate:g} Hz loop, "
-            f"odom={'ground truth' if self._odom_pub else 'none (estimator or mocap publishes it)'}"
+            f"joint_states/imu {rate / self._publish_every:g} Hz, odom={odom_source}"
         )
 
     # ---- the 1 kHz thread --------------------------------------------------------------
 
     def _run(self) -> None:
+        try:
+            self._run_cycles()
+        except Exception as error:  # noqa: BLE001 - any failure: safety, say why once, end the node
+            if self.context.ok() and not self._stop.is_set():
+                self._loop_error = f"{type(error).__name__}: {error}"
+                self.get_logger().fatal(f"hardware loop stopped: {self._loop_error}")
+        finally:
+            self._stop_gently()
+        if self._loop_error:
+            rclpy.try_shutdown(context=self.context)
+
+    def _run_cycles(self) -> None:
         deadline = time.monotonic()
         last = deadline
         cycle = 0
@@ -146,7 +187,7 @@ class HardwareNode(Node):
             output = self.loop.step(now)
             if cycle % self._publish_every == 0 and self.context.ok():
                 try:
-                    self._publish_sensors(output)
+                    self._publish_sensors(output, odom=cycle % self._odom_every == 0)
                 except Exception:
                     if self.context.ok():  # a real failure, not Ctrl-C tearing the context down
                         raise
@@ -158,28 +199,31 @@ class HardwareNode(Node):
             remaining = deadline - time.monotonic()
             if remaining > 0.0:
                 time.sleep(remaining)
-            elif remaining < -10 * self._cycle_s:  # far behind (machine busy): restart the schedule
+            elif remaining < -SCHEDULE_RESET_CYCLES * self._cycle_s:  # far behind (machine busy)
                 with self._stats_lock:
                     self._overruns += 1
                 deadline = time.monotonic()
-        # Leaving: damping for a moment so the legs settle instead of dropping, then zero command.
-        self.loop.trigger_safety("hardware_node stopping")
-        for _ in range(100):
-            self.loop.step(time.monotonic())
-            time.sleep(self._cycle_s)
 
-    def _publish_sensors(self, output: LoopOutput) -> None:
+    def _stop_gently(self) -> None:
+        """Damping for a moment so the legs settle instead of dropping (the drivers then time out)."""
+        try:
+            self.loop.trigger_safety(self._loop_error or "hardware_node stopping")
+            for _ in range(STOP_DAMPING_CYCLES):
+                self.loop.step(time.monotonic())
+                time.sleep(self._cycle_s)
+        except Exception as error:  # noqa: BLE001 - the adapter itself failed: its drivers time out
+            self.get_logger().error(f"could not damp on the way out: {error}")
+
+    def _publish_sensors(self, output: LoopOutput, odom: bool) -> None:
         stamp = self.get_clock().now().to_msg()
-        joints = JointState()
+        joints = self._joint_msg
         joints.header.stamp = stamp
-        joints.name = list(C.JOINT_NAMES)
         joints.position = output.joint_positions_rad.tolist()
         joints.velocity = output.joint_velocities_rad_s.tolist()
         joints.effort = output.joint_torques_nm.tolist()
         self._joint_pub.publish(joints)
-        imu = Imu()
+        imu = self._imu_msg
         imu.header.stamp = stamp
-        imu.header.frame_id = "base_link"
         q = output.imu_quat_xyzw
         imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = (float(v) for v in q)
         g = output.imu_gyro_rad_s
@@ -189,15 +233,13 @@ class HardwareNode(Node):
             float(v) for v in a
         )
         self._imu_pub.publish(imu)
-        if self._odom_pub is not None:
+        if odom and self._odom_pub is not None:
             self._publish_odom(stamp)
 
     def _publish_odom(self, stamp) -> None:
         truth = self.adapter.ground_truth()
-        odom = self._odom_msg_type()
+        odom = self._odom_msg
         odom.header.stamp = stamp
-        odom.header.frame_id = "odom"
-        odom.child_frame_id = "base_link"
         pose, twist = odom.pose.pose, odom.twist.twist
         pose.position.x, pose.position.y, pose.position.z = (float(v) for v in truth.position_m)
         o = pose.orientation
@@ -252,52 +294,84 @@ class HardwareNode(Node):
             "period_err_p99_ms": f"{np.percentile(error_ms, 99):.3f}",
             "period_err_max_ms": f"{error_ms.max():.3f}",
             "schedule_resets": str(overruns),
+            "loop_stalls": str(loop.loop_stalls),
             "commands_received": str(loop.commands_received),
             "commands_ignored": str(loop.commands_ignored),
             "commands_rejected": str(self._rejected),
             "last_rejection": self._last_reject,
+            **self._physics_values(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)
 
+    def _physics_values(self) -> dict[str, str]:
+        """A simulated adapter's clock: real-time factor since the last diagnostics, dropped time."""
+        stats_of = getattr(self.adapter, "physics_stats", None)  # only simulated adapters have one
+        if stats_of is None:
+            return {}
+        stats = stats_of()
+        now_s = time.monotonic()
+        rtf = float("nan")
+        if self._last_physics is not None:
+            since_wall_s, since_sim_s = self._last_physics
+            rtf = (stats.sim_time_s - since_sim_s) / max(now_s - since_wall_s, 1e-9)
+        self._last_physics = (now_s, stats.sim_time_s)
+        return {
+            "sim_real_time_factor": f"{rtf:.3f}",
+            "sim_time_s": f"{stats.sim_time_s:.3f}",
+            "sim_dropped_s": f"{stats.dropped_s:.3f}",
+            "sim_lag_events": str(stats.lag_events),
+            "sim_lag_ms": f"{1e3 * stats.lag_s:.1f}",
+        }
+
+    @property
+    def loop_error(self) -> str:
+        return self._loop_error
+
     def shutdown(self) -> None:
+        """Stop the loop thread (it damps on its way out), then close the adapter. Idempotent."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+            self._thread = None
         if self.adapter is not None:
             try:
                 self.adapter.close()
             except Exception as error:  # closing must not hide why we stopped
                 self.get_logger().warning(f"closing the adapter: {error}")
+            self.adapter = None
 
-
-def _desc(text: str):
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    return ParameterDescriptor(description=text)
+    def destroy_node(self) -> None:
+        # spin_until_shutdown destroys the node before shutting rclpy down: stop the loop first.
+        self.shutdown()
+        super().destroy_node()
 
 
 def main(args=None) -> None:
     rclpy.init(args=args)
-    node = HardwareNode()
+    node: HardwareNode | None = None
     failure = ""
     try:
+        node = HardwareNode()
         node.start()
-        rclpy.spin(node)
     except StartupError as error:
         failure = str(error)
-    except Exception as error:  # e.g. from the driver library: still one line, never a traceback
-        failure = f"unexpected {type(error).__name__} during start-up: {str(error).strip().splitlines()[0]}"
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:  # Ctrl-C during start-up (calibration): a clean stop
         pass
-    finally:
-        node.shutdown()
-        node.destroy_node()
+    except Exception as error:  # a bad parameter, the driver library: still one line, never a traceback
+        failure = f"unexpected {type(error).__name__} during start-up: {str(error).strip().splitlines()[0]}"
+    if node is None or node.loop is None or failure:  # start-up did not finish: nothing to spin
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    if failure:
-        print(f"hardware_node: {failure}", file=sys.stderr, flush=True)
+        if failure:
+            print(f"hardware_node: {failure}", file=sys.stderr, flush=True)
+            sys.exit(1)
+        return
+    spin_until_shutdown(node)
+    if node.loop_error:
         sys.exit(1)
 
 

@@ -10,12 +10,31 @@ references and gains at every 1 kHz physics step, saturated at the config's
 current limit, and `enter_safety()` switches to the drivers' safety
 controller (zero references, damping only), whatever is sent afterwards.
 
+How far the physics advances per `send()`:
+- `lock_to_wall_clock=False` (default, for deterministic unit tests): exactly
+  one 1 ms step per send, so simulated time is the number of cycles.
+- `lock_to_wall_clock=True` (hardware_node): the drivers run on their own
+  clock, as on the robot, where they keep executing the last references
+  whatever the master's cycle does. Each send advances the physics by the
+  whole 1 ms steps the clock says have elapsed since the last one, at most
+  `max_steps_per_send` per call (a late cycle catches up over the next few
+  instead of blocking one), and never lets the debt exceed `max_lag_s`: time
+  beyond that (a host stall) is dropped and counted, as sim_node re-anchors.
+  Without this a master loop running below 1 kHz (a loaded 2-core machine)
+  would run the robot in slow motion while the 100 Hz policy keeps wall time.
+  `physics_stats()` reports steps, dropped time and the current lag.
+
 Differences from the real robot, on purpose: calibration does not move the
 joints (the simulated encoder knows its index), and `ground_truth()` returns
 the exact base state so hardware_node can publish odom the way sim_node does.
 """
 
 from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
@@ -25,7 +44,25 @@ from solo12_pd_bridge.hardware_config import HardwareConfig
 from solo12_pd_bridge.hardware_loop import BaseGroundTruth, MotorJointMap, RobotReading
 from solo12_pd_bridge.pd_law import pd_torque
 
-PHYSICS_DT_S = 0.001  # one physics step per 1 kHz cycle, as the master board's cycle
+from solo12_sim.world import GROUND_LATERAL_FRICTION
+
+PHYSICS_DT_S = 0.001  # the drivers' PD law and the physics, 1 kHz (the master board's cycle rate)
+# Wall-clock mode: at most this many physics steps per send() (10 ms of robot time, about 1 ms of
+# CPU here), so one late cycle is caught up over the next cycles without blocking the loop.
+MAX_STEPS_PER_SEND = 10
+# Wall-clock mode: owed physics time beyond this is dropped (a host stall), as sim_node's MAX_LAG_S.
+MAX_LAG_S = 0.05
+
+
+@dataclass(frozen=True)
+class PhysicsStats:
+    """How the simulated drivers kept up with the wall clock (counters since initialise)."""
+
+    steps: int  # physics steps run
+    sim_time_s: float  # simulated time they make
+    dropped_s: float  # time owed to the wall clock but skipped (lag above max_lag_s)
+    lag_events: int  # sends at which owed time was dropped
+    lag_s: float  # physics time still owed to the wall clock after the last send
 
 
 class PyBulletRobotAdapter:
@@ -38,7 +75,17 @@ class PyBulletRobotAdapter:
         config: HardwareConfig,
         spawn_height_m: float = C.SPAWN_HEIGHT_M,
         initial_joint_pos_rad: np.ndarray | None = None,
+        lock_to_wall_clock: bool = False,
+        clock: Callable[[], float] = time.monotonic,
+        max_steps_per_send: int = MAX_STEPS_PER_SEND,
+        max_lag_s: float = MAX_LAG_S,
     ) -> None:
+        """lock_to_wall_clock: physics follows `clock` (s) instead of one step per send (module doc)."""
+        if max_steps_per_send < 1 or not max_lag_s >= max_steps_per_send * PHYSICS_DT_S:
+            raise ValueError(
+                f"need max_steps_per_send >= 1 and max_lag_s >= max_steps_per_send * {PHYSICS_DT_S} s, "
+                f"got {max_steps_per_send} and {max_lag_s}"
+            )
         self.config = config
         self._map = MotorJointMap.from_config(config)
         self._spawn_height_m = spawn_height_m
@@ -56,6 +103,14 @@ class PyBulletRobotAdapter:
         self._last_lin_vel_world = np.zeros(3)
         self._accel_world = np.zeros(3)
         self.steps = 0
+        self._lock_to_wall_clock = lock_to_wall_clock
+        self._clock = clock
+        self._max_steps_per_send = max_steps_per_send
+        self._max_lag_steps = round(max_lag_s / PHYSICS_DT_S)
+        self._clock_anchor: tuple[float, int] | None = None  # (clock s, steps) wall time counts from
+        self._owed_steps = 0
+        self.dropped_steps = 0
+        self.lag_events = 0
 
     # ---- bring-up ----------------------------------------------------------------------
 
@@ -65,7 +120,8 @@ class PyBulletRobotAdapter:
         pb.setGravity(0.0, 0.0, -C.GRAVITY_M_S2, physicsClientId=cid)
         pb.setTimeStep(PHYSICS_DT_S, physicsClientId=cid)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
-        pb.createMultiBody(0.0, plane, physicsClientId=cid)
+        ground = pb.createMultiBody(0.0, plane, physicsClientId=cid)
+        pb.changeDynamics(ground, -1, lateralFriction=GROUND_LATERAL_FRICTION, physicsClientId=cid)
         self._robot = load_solo12(cid, base_pos=(0.0, 0.0, self._spawn_height_m))
         self._robot.reset_state((0.0, 0.0, self._spawn_height_m), joint_pos=self._initial_q)
         self._robot.disable_default_motors()
@@ -100,7 +156,10 @@ class PyBulletRobotAdapter:
         )
 
     def send(self, q_ref, dq_ref, kp, kd, tau_ff) -> None:
-        """Store one cycle's motor-order command, then run one physics step under the drivers' PD law."""
+        """Store one cycle's motor-order command, then advance the physics under the drivers' PD law.
+
+        One step, or (lock_to_wall_clock) the steps the clock says are due; see the module doc.
+        """
         if not self._safety:
             motor = self._map.motor_of_joint
             sign = self._map.polarity
@@ -109,7 +168,36 @@ class PyBulletRobotAdapter:
             self._refs_joint = (sign * np.asarray(q_ref)[motor] + zero, sign * np.asarray(dq_ref)[motor])
             self._gains = (np.asarray(kp)[motor], np.asarray(kd)[motor])
             self._tau_ff_joint = sign * np.asarray(tau_ff)[motor]
-        self._step_physics()
+        for _ in range(self._steps_due() if self._lock_to_wall_clock else 1):
+            self._step_physics()
+
+    def _steps_due(self) -> int:
+        """Physics steps to run now so simulated time follows the clock (bounded per call and in lag)."""
+        now_s = self._clock()
+        if self._clock_anchor is None:  # first send: the drivers start now, with one step
+            self._clock_anchor = (now_s - PHYSICS_DT_S, self.steps)
+        anchor_s, anchor_steps = self._clock_anchor
+        # 1e-6 of a step absorbs float error in the division (0.003 / 0.001 = 2.9999999999999996).
+        due = math.floor((now_s - anchor_s) / PHYSICS_DT_S + 1e-6) - (self.steps - anchor_steps)
+        if due > self._max_lag_steps:  # a host stall: drop what is beyond the lag bound
+            dropped = due - self._max_lag_steps
+            self.dropped_steps += dropped
+            self.lag_events += 1
+            self._clock_anchor = (anchor_s + dropped * PHYSICS_DT_S, anchor_steps)
+            due = self._max_lag_steps
+        run = max(0, min(due, self._max_steps_per_send))
+        self._owed_steps = max(0, due - run)
+        return run
+
+    def physics_stats(self) -> PhysicsStats:
+        """Counters of the simulated drivers' clock (hardware_node puts them on diagnostics)."""
+        return PhysicsStats(
+            steps=self.steps,
+            sim_time_s=self.steps * PHYSICS_DT_S,
+            dropped_s=self.dropped_steps * PHYSICS_DT_S,
+            lag_events=self.lag_events,
+            lag_s=self._owed_steps * PHYSICS_DT_S,
+        )
 
     def _step_physics(self) -> None:
         q, dq = self._robot.joint_state()
