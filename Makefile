@@ -17,7 +17,7 @@ TASK ?= flat
 POLICY ?= policies/solo12_flat
 SIM ?= mujoco
 
-.PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-heightmap \
+.PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
 	eval eval-mujoco eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
@@ -70,6 +70,9 @@ bench-policy: setup
 
 bench-loop: setup
 	$(ROS_RUN) $(PY) -m solo12_sim.bench_loop $(ARGS)
+
+bench-host: setup
+	$(PY) -m solo12_policy.bench_host_timing $(ARGS)
 
 eval: setup
 	$(ROS_RUN) $(PY) -m evaluation.table_iv --policy $(POLICY) --sim $(SIM) $(ARGS)
