@@ -180,7 +180,11 @@ class Solo12Env(VecEnv):
         if len(push_ids):
             self.backend.add_base_velocity(push_ids, self.pushes.sample(len(push_ids)))
 
-        self._obs = self._observe(heights if not len(done_ids) else None)
+        if heights is not None and len(done_ids):
+            # Reset envs moved to their spawn point: re-sample only their rows (sampling all
+            # 1024 maps twice per step cost ~20 % of a terrain-task step).
+            heights[done_ids] = self._heights(self.last_step, done_ids)
+        self._obs = self._observe(heights)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~terminated), "log": log}
         rew = torch.from_numpy(reward.astype(np.float32))
         return self._obs, rew, torch.from_numpy(done.astype(np.int64)), self.extras
@@ -222,9 +226,10 @@ class Solo12Env(VecEnv):
     def _resample_commands(self, env_ids: np.ndarray) -> None:
         self.commands.resample(env_ids, self.curriculum.quantise_heading(env_ids))
 
-    def _heights(self, res: StepResult) -> np.ndarray:
-        yaw = quat_wxyz_to_rpy(res.qpos[:, 3:7])[:, 2]
-        return self.terrain.sample_height_map(res.qpos[:, :2], yaw)
+    def _heights(self, res: StepResult, env_ids: np.ndarray | None = None) -> np.ndarray:
+        qpos = res.qpos if env_ids is None else res.qpos[env_ids]
+        yaw = quat_wxyz_to_rpy(qpos[:, 3:7])[:, 2]
+        return self.terrain.sample_height_map(qpos[:, :2], yaw)
 
     def _classify(self, heights: np.ndarray) -> np.ndarray:
         ids = self.terrain.classify(heights)

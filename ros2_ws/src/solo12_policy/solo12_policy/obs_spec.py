@@ -141,8 +141,13 @@ def add_noise(
     amplitude = noise_vector(term_names, noise_level)
     if obs.shape[-1:] != amplitude.shape:
         raise ValueError(f"observation has shape {obs.shape}, expected (..., {amplitude.size})")
-    noisy = obs + (2.0 * rng.random(obs.shape) - 1.0) * amplitude
-    return np.clip(noisy, -OBS_CLIP, OBS_CLIP).astype(np.float32)
+    # float32 throughout, in place: the training env adds noise to 1024 x 741 values every step.
+    noisy = rng.random(obs.shape, dtype=np.float32)
+    noisy *= 2.0
+    noisy -= 1.0
+    noisy *= amplitude.astype(np.float32)
+    noisy += obs
+    return np.clip(noisy, -OBS_CLIP, OBS_CLIP, out=noisy)
 
 
 def describe_terms(term_names: Sequence[str] = FULL_OBS_TERMS) -> list[dict]:
