@@ -202,6 +202,21 @@ def test_gaps_up_to_20_ms_are_cycles_and_age_the_command():
     assert loop.step(0.051).state is LoopState.SAFETY and loop.loop_stalls == 0
 
 
+def test_a_stale_passive_command_is_dropped_not_a_safety_stop():
+    """Zero gains and torque hold nothing: its timeout makes the loop passive, not latched."""
+    loop, adapter = make_loop()
+    loop.set_command(JointCommand.passive(), 0.0)
+    assert run_cycles(loop, 1, 50) is LoopState.ACTIVE
+    out = loop.step(0.051)
+    assert out.state is LoopState.PASSIVE and out.sent.is_passive() and loop.passive_timeouts == 1
+    # The bridge is back: its next command is executed, and its own timeout latches safety.
+    assert loop.set_command(hold(), 0.060)
+    assert loop.step(0.060).state is LoopState.ACTIVE
+    assert adapter.sent[-1][2] == pytest.approx(np.full(12, 3.0))
+    assert run_cycles(loop, 61, 110) is LoopState.ACTIVE
+    assert loop.step(0.111).state is LoopState.SAFETY
+
+
 def test_no_command_yet_is_passive_not_safety():
     loop, adapter = make_loop()
     out = loop.step(10.0)
@@ -220,6 +235,21 @@ def test_position_limit_breach_switches_to_damping_within_one_cycle():
     assert "FL_KFE" in out.safety_reason and "outside" in out.safety_reason
     assert adapter.sent[-1][3] == pytest.approx(np.full(12, CONFIG.safety_damping_nm_s_per_rad))
     assert not adapter.sent[-1][2].any()
+
+
+def test_pd_overshoot_at_a_limit_is_not_a_breach_but_0_06_rad_is():
+    """References are clipped to the limits; a joint tracking one there overshoots by mrads."""
+    loop, adapter = make_loop()
+    loop.set_command(hold(), 0.0)
+    q = C.NOMINAL_JOINT_POS.copy()
+    q[0] = 1.2 + 0.04  # FL_HAA 0.04 rad past its 1.2 rad limit: within the 0.05 rad tolerance
+    adapter.motor_q = loop.map.motor_positions(q)
+    assert loop.step(0.001).state is LoopState.ACTIVE
+    q[0] = 1.2 + 0.06
+    adapter.motor_q = loop.map.motor_positions(q)
+    out = loop.step(0.002)
+    assert out.state is LoopState.SAFETY
+    assert out.safety_reason == "joint FL_HAA at 1.260 rad outside [-1.20, 1.20] by more than 0.05"
 
 
 def test_velocity_limit_breach_goes_to_safety():

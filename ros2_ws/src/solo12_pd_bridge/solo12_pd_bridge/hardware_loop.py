@@ -8,17 +8,26 @@ tau_ff, so nothing here closes a loop over DDS.
 
 Safety mode (zero references and gains plus damping kd, the ODRI safety
 controller's behaviour) is latched until the node restarts. It is entered on:
-any adapter error (driver error, comms timeout, ODRI's own limit checks), a
-joint position outside the limits, a joint velocity above the limit, a
-non-finite reading, or no command for longer than command_timeout_s once
-commands have flowed. That age counts only time the loop itself ran: a gap
-between two cycles longer than LOOP_STALL_S (the whole process descheduled,
-so nobody could have taken a command in) is left out of it and counted in
-`loop_stalls`. On the robot such a stall also starves the drivers, whose own
-command timeout (ODRI) then trips; a dead bridge is still caught after
-command_timeout_s of running loop. Torque stays off until calibration has succeeded (and,
-on real hardware, the offsets are marked measured): commands are then
-ignored and counted, and a zero command keeps the drivers' watchdog fed.
+- any adapter error (driver error, comms timeout, ODRI's own limit checks);
+- a joint more than JOINT_LIMIT_TOLERANCE_RAD outside its limits: references
+  are clipped to the limits themselves, and a joint tracking one there
+  overshoots by the PD error (the shipped flat policy saturates the HAA
+  references at +-1.2 rad in normal walking; the joints then read 1.202);
+- a joint velocity above the limit, or a non-finite reading;
+- no command for longer than command_timeout_s once commands have flowed, if
+  the last one applies torque (kp, kd or tau_ff). A stale passive command
+  (zero gains and torque: the joints are free) holds nothing: the loop drops
+  it and is passive again (`passive_timeouts`), so a bridge that pauses or
+  restarts before the robot stands does not latch safety.
+The command's age counts only time the loop itself ran: a gap between two
+cycles longer than LOOP_STALL_S (the process descheduled, so nobody could
+have taken a command in) is left out and counted in `loop_stalls`. On the
+robot such a stall starves the drivers too, whose own timeout (ODRI) trips;
+a dead bridge is still caught after command_timeout_s of running loop.
+
+Torque stays off until calibration has succeeded (and, on real hardware, the
+offsets are marked measured): commands are then ignored and counted, and a
+zero command keeps the drivers' watchdog fed.
 """
 
 from __future__ import annotations
@@ -37,6 +46,9 @@ from solo12_pd_bridge.joint_order import clip_to_joint_limits
 
 # A gap between two cycles above this (20 cycles at 1 kHz) is a stall of the loop itself.
 LOOP_STALL_S = 0.02
+# How far past its limit a joint may be before that is a breach (rad): PD overshoot of a reference
+# clipped to the limit is a few mrad; a wrong calibration is a multiple of 2 pi / 9 = 0.70 rad.
+JOINT_LIMIT_TOLERANCE_RAD = 0.05
 
 
 @dataclass(frozen=True)
@@ -139,7 +151,7 @@ class MotorJointMap:
 
 class LoopState(enum.Enum):
     TORQUE_OFF = "torque_off"  # not calibrated (or offsets not measured): commands ignored
-    PASSIVE = "passive"  # torque allowed, no command received yet: zero command
+    PASSIVE = "passive"  # torque allowed, no command (none yet, or a passive one went stale): zero command
     ACTIVE = "active"  # executing /joint_commands
     SAFETY = "safety"  # latched damping
 
@@ -173,6 +185,7 @@ class HardwareLoop:
         self._stalled_since_command_s = 0.0  # loop-stall time since the last command (not its age)
         self._last_step_s: float | None = None
         self.loop_stalls = 0
+        self.passive_timeouts = 0
         self._calibrated = False
         self._safety_reason = ""
         self.torque_off_reason = "not calibrated"
@@ -290,11 +303,13 @@ class HardwareLoop:
         if not self._calibrated:
             return  # positions are relative to power-on: limits mean nothing yet
         low, high = self.config.lower_joint_limits_rad, self.config.upper_joint_limits_rad
-        outside = np.flatnonzero((q < low) | (q > high))
+        tolerance = JOINT_LIMIT_TOLERANCE_RAD
+        outside = np.flatnonzero((q < low - tolerance) | (q > high + tolerance))
         if outside.size:
             j = outside[0]
             self.trigger_safety(
-                f"joint {C.JOINT_NAMES[j]} at {q[j]:.3f} rad outside [{low[j]:.2f}, {high[j]:.2f}]"
+                f"joint {C.JOINT_NAMES[j]} at {q[j]:.3f} rad outside [{low[j]:.2f}, {high[j]:.2f}] "
+                f"by more than {tolerance:g}"
             )
             return
         fast = np.flatnonzero(np.abs(dq) > self.config.max_joint_velocity_rad_s)
@@ -306,11 +321,17 @@ class HardwareLoop:
             )
             return
         with self._lock:
-            last, stalled_s = self._command_time_s, self._stalled_since_command_s
+            command, last, stalled_s = self._command, self._command_time_s, self._stalled_since_command_s
         if last is None:
             return
         age_s = now_s - last - stalled_s
         if age_s > self.config.command_timeout_s:
+            if command.is_passive():  # free joints either way: forget it, wait for the next command
+                with self._lock:
+                    if self._command_time_s == last:  # unless a new one came in meanwhile
+                        self._command = self._command_time_s = None
+                self.passive_timeouts += 1
+                return
             stalls = f", {1e3 * stalled_s:.0f} ms of loop stalls not counted" if stalled_s else ""
             self.trigger_safety(
                 f"no joint_commands for {1e3 * age_s:.0f} ms "

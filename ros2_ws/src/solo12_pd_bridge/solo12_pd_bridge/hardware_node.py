@@ -20,6 +20,7 @@ then carry the simulation's real-time factor and the time it dropped.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -43,6 +44,8 @@ from solo12_pd_bridge.hardware_loop import AdapterError, HardwareLoop, LoopOutpu
 ADAPTERS = ("odri", "pybullet")
 SCHEDULE_RESET_CYCLES = 10  # this many cycles behind: restart the schedule instead of bursting
 STOP_DAMPING_CYCLES = 100  # on the way out: damping this long before the zero command
+# SCHED_FIFO of the loop thread: above policy_node's 100 Hz loop (20), as the faster loop.
+DEFAULT_REALTIME_PRIORITY = 30
 SENSOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_QOS = QoSProfile(
@@ -85,6 +88,12 @@ class HardwareNode(Node):
         self._odom_hz = declare_param(
             self, "odom_rate_hz", 100.0, "ground-truth odom rate (Hz, pybullet only), <= publish_rate_hz"
         )
+        self._rt_priority = declare_param(
+            self,
+            "realtime_priority",
+            DEFAULT_REALTIME_PRIORITY,
+            "SCHED_FIFO priority of the 1 kHz loop thread (the ROS thread one below); 0: normal scheduling",
+        )
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
         self._thread: threading.Thread | None = None
@@ -96,6 +105,8 @@ class HardwareNode(Node):
         self._overruns = 0
         self._published_state = ""
         self._loop_error = ""  # why the loop thread stopped, if it failed
+        self._scheduled = threading.Event()  # the loop thread has set its scheduling
+        self._rt_error = ""  # why SCHED_FIFO was refused, if it was
         self._last_physics: tuple[float, float] | None = None  # (wall s, sim s) at the last diagnostics
 
     # ---- start-up (main thread, before spinning) -----------------------------------------
@@ -156,6 +167,7 @@ class HardwareNode(Node):
         self._publish_state()
         self._thread = threading.Thread(target=self._run, name="hardware_loop", daemon=True)
         self._thread.start()
+        self._report_scheduling()
         odom_source = (
             f"ground truth {rate / self._odom_every:g} Hz" if self._odom_pub else "none (estimator or mocap)"
         )
@@ -166,7 +178,25 @@ class HardwareNode(Node):
 
     # ---- the 1 kHz thread --------------------------------------------------------------
 
+    def _report_scheduling(self) -> None:
+        """Say whether the loop got SCHED_FIFO; if so the ROS thread takes one below it."""
+        if self._rt_priority <= 0:
+            return
+        self._scheduled.wait(timeout=1.0)
+        if self._rt_error:
+            self.get_logger().warning(
+                f"hardware loop at normal priority (SCHED_FIFO {self._rt_priority} refused: "
+                f"{self._rt_error}); on the robot grant it: root, CAP_SYS_NICE or an rtprio limit"
+            )
+        elif self._rt_priority > 1:
+            # The ROS thread holds the GIL while it takes a command: descheduled at normal priority
+            # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
+            _set_thread_fifo(self._rt_priority - 1)
+
     def _run(self) -> None:
+        if self._rt_priority > 0:
+            self._rt_error = _set_thread_fifo(self._rt_priority)
+        self._scheduled.set()
         try:
             self._run_cycles()
         except Exception as error:  # noqa: BLE001 - any failure: safety, say why once, end the node
@@ -295,6 +325,8 @@ class HardwareNode(Node):
             "period_err_max_ms": f"{error_ms.max():.3f}",
             "schedule_resets": str(overruns),
             "loop_stalls": str(loop.loop_stalls),
+            "passive_timeouts": str(loop.passive_timeouts),
+            "realtime": str(self._rt_priority > 0 and not self._rt_error),
             "commands_received": str(loop.commands_received),
             "commands_ignored": str(loop.commands_ignored),
             "commands_rejected": str(self._rejected),
@@ -347,6 +379,15 @@ class HardwareNode(Node):
         # spin_until_shutdown destroys the node before shutting rclpy down: stop the loop first.
         self.shutdown()
         super().destroy_node()
+
+
+def _set_thread_fifo(priority: int) -> str:
+    """SCHED_FIFO for the calling thread (Linux); '' on success, else why not."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))  # pid 0: this thread
+        return ""
+    except (AttributeError, OSError, ValueError) as error:
+        return str(error) or type(error).__name__
 
 
 def main(args=None) -> None:
