@@ -93,7 +93,8 @@ def test_stack_walks_forward_on_hardware_node(walking_stack):
     forward_m = 0.0
     lowest_m, worst_tilt_rad = math.inf, 0.0
     last = c.base
-    for _ in range(round(WALK_S * 20)):  # 0.3 m/s for 10 s is 3 m
+    started_s = time.monotonic()
+    while time.monotonic() - started_s < WALK_S:  # 0.3 m/s for 10 s (wall time) is 3 m
         hold(s, (WALK_VX_MPS, 0.0, 0.0), 0.05)
         now = c.base
         dx, dy = now.x_m - last.x_m, now.y_m - last.y_m
