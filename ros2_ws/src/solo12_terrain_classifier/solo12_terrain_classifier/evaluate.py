@@ -7,7 +7,10 @@ the training script never uses (dataset.py says how poses and ground truth
 are chosen), and the same maps with the Table III height noise (uniform
 +-0.1 m per height). Prints, per classifier and condition, the per-class
 recall and precision and the confusion matrix (rows: truth, columns:
-prediction), the time to classify 1024 maps, the issue's bars, and ends with
+prediction), recall per difficulty row of the training matrix (row = floor(10 d);
+the held-out maps span rows 1-9) for every class and, within rough and stairs,
+every terrain type, the time to classify one map and 1024 maps, the issue's bars,
+and ends with
 
     rule_min_recall=... learned_min_recall=... (clean maps) and the noisy figures.
 """
@@ -20,13 +23,21 @@ from pathlib import Path
 
 import numpy as np
 
-from solo12_terrain_classifier.classes import BRIDGE, TERRAIN_CLASSES, TRENCH
+from solo12_terrain_classifier.classes import (
+    BRIDGE,
+    CLASS_OF_TYPE,
+    TERRAIN_CLASSES,
+    TERRAIN_TYPES,
+    TRENCH,
+)
 from solo12_terrain_classifier.classifier import TerrainClassifier, make_classifier
 from solo12_terrain_classifier.dataset import TABLE_III_HEIGHT_NOISE_M, add_height_noise, draw_dataset
 
 DEFAULT_SEED = 9000  # train_classifier.py draws from 1000 + seed and 2000 + seed
 BAR = 0.95
 TIMING_BATCH = 1024
+N_ROWS = 10  # difficulty rows of the training matrix
+SPLIT_BY_TYPE = ("rough", "stairs")  # classes made of several terrain types
 
 
 def confusion_matrix(truth: np.ndarray, predicted: np.ndarray) -> np.ndarray:
@@ -58,11 +69,37 @@ def print_report(title: str, matrix: np.ndarray) -> None:
         print(f"{name:>8} " + "".join(f"{v:8d}" for v in row))
 
 
+def difficulty_rows(difficulties: np.ndarray) -> np.ndarray:
+    """Row of the 10-row training matrix a difficulty belongs to (row i has d = i / 10)."""
+    return np.minimum((np.asarray(difficulties) * N_ROWS + 1e-9).astype(np.int64), N_ROWS - 1)
+
+
+def print_recall_by_row(
+    title: str, truth: np.ndarray, predicted: np.ndarray, type_ids: np.ndarray, rows: np.ndarray
+) -> None:
+    """Recall per class and difficulty row; rough and stairs also split by terrain type."""
+    present = np.unique(rows)
+    print(f"\n-- {title}: recall by difficulty row (n per cell ~ maps_per_class / rows / types)")
+    print(f"{'class (type)':>30} " + "".join(f"{f'row {r}':>7}" for r in present) + f"{'all':>7}")
+    for cls, name in enumerate(TERRAIN_CLASSES):
+        groups = [(name, truth == cls)]
+        if name in SPLIT_BY_TYPE:
+            groups += [
+                (f"  {name} ({t})", (truth == cls) & (type_ids == TERRAIN_TYPES.index(t)))
+                for t in TERRAIN_TYPES
+                if CLASS_OF_TYPE[t] == name
+            ]
+        for label, mask in groups:
+            hits = predicted[mask] == cls
+            cells = [hits[rows[mask] == r].mean() if np.any(rows[mask] == r) else np.nan for r in present]
+            print(f"{label:>30} " + "".join(f"{v:7.3f}" for v in cells) + f"{hits.mean():7.3f}")
+
+
 def time_classify_us(
-    classifier: TerrainClassifier, maps: np.ndarray, repeats: int = 30
+    classifier: TerrainClassifier, maps: np.ndarray, batch_size: int, repeats: int
 ) -> tuple[float, float]:
-    """Median and best wall time (us) to classify one batch of TIMING_BATCH maps."""
-    batch = maps[np.random.default_rng(0).choice(len(maps), TIMING_BATCH, replace=False)]
+    """Median and best wall time (us) to classify one batch of batch_size maps."""
+    batch = maps[np.random.default_rng(0).choice(len(maps), batch_size, replace=False)]
     classifier.classify(batch)
     times = []
     for _ in range(repeats):
@@ -89,20 +126,30 @@ def main(argv: list[str] | None = None) -> None:
         f"in {time.perf_counter() - started:.1f} s; noisy copy: uniform +-{TABLE_III_HEIGHT_NOISE_M} m"
     )
     classifiers = {"rule": make_classifier("rule"), "learned": make_classifier("learned", args.weights)}
+    rows = difficulty_rows(held_out.difficulties)
     results: dict[str, float] = {}
     for name, classifier in classifiers.items():
         for condition, maps in (("clean", held_out.maps_m), ("noisy", noisy)):
-            matrix = confusion_matrix(held_out.labels, classifier.classify(maps))
+            predicted = classifier.classify(maps)
+            matrix = confusion_matrix(held_out.labels, predicted)
             print_report(f"{name} classifier, {condition} maps", matrix)
+            print_recall_by_row(
+                f"{name} classifier, {condition} maps", held_out.labels, predicted, held_out.type_ids, rows
+            )
             recall, precision = recall_precision(matrix)
             results[f"{name}_{condition}_min_recall"] = float(recall.min())
             results[f"{name}_{condition}_accuracy"] = float(np.trace(matrix) / matrix.sum())
             for cls in (TRENCH, BRIDGE):
                 results[f"{name}_{condition}_{TERRAIN_CLASSES[cls]}_recall"] = float(recall[cls])
                 results[f"{name}_{condition}_{TERRAIN_CLASSES[cls]}_precision"] = float(precision[cls])
-        median_us, best_us = time_classify_us(classifier, held_out.maps_m)
+        median_us, best_us = time_classify_us(classifier, held_out.maps_m, TIMING_BATCH, repeats=20)
+        single_us, single_best_us = time_classify_us(classifier, held_out.maps_m, 1, repeats=200)
         results[f"{name}_us_per_{TIMING_BATCH}"] = median_us
-        print(f"\n{name}: classify {TIMING_BATCH} maps: median {median_us:.0f} us, best {best_us:.0f} us")
+        results[f"{name}_us_per_map"] = single_us
+        print(
+            f"\n{name}: classify {TIMING_BATCH} maps: median {median_us:.0f} us, best {best_us:.0f} us; "
+            f"one map: median {single_us:.0f} us, best {single_best_us:.0f} us (shared machine: wall time)"
+        )
 
     rule_trench_bridge = min(
         results[f"rule_clean_{c}_{m}"] for c in ("trench", "bridge") for m in ("recall", "precision")
@@ -126,6 +173,12 @@ def main(argv: list[str] | None = None) -> None:
         f"(accuracy {results['learned_noisy_accuracy']:.4f} vs {results['rule_noisy_accuracy']:.4f}, "
         f"min recall {results['learned_noisy_min_recall']:.4f} vs {results['rule_noisy_min_recall']:.4f})"
     )
+    learned_noisy = results["learned_noisy_min_recall"]
+    print(
+        f"  learned, noisy: recall >= {BAR} on every class: "
+        f"{'PASS' if learned_noisy >= BAR else 'FAIL'} (lowest {learned_noisy:.4f}; the per-row tables "
+        "above show where: low rows of rough slope and stairs carry features below the noise)"
+    )
     print(f"wall_s {time.perf_counter() - started:.0f}")
     print(
         f"rule_min_recall={results['rule_clean_min_recall']:.4f} "
@@ -135,7 +188,8 @@ def main(argv: list[str] | None = None) -> None:
         f"rule_noisy_accuracy={results['rule_noisy_accuracy']:.4f} "
         f"learned_noisy_accuracy={results['learned_noisy_accuracy']:.4f} "
         f"rule_us_per_1024={results['rule_us_per_1024']:.0f} "
-        f"learned_us_per_1024={results['learned_us_per_1024']:.0f}"
+        f"learned_us_per_1024={results['learned_us_per_1024']:.0f} "
+        f"learned_us_per_map={results['learned_us_per_map']:.0f}"
     )
 
 

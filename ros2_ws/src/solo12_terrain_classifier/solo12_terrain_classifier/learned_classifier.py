@@ -1,17 +1,32 @@
-"""The learned terrain classifier (the paper's future work): a small MLP, run in numpy.
+"""The learned terrain classifier (the paper's future work): a small CNN, run in numpy.
 
-Input features come from `map_features`, shared with train_classifier.py so
-training and inference see the same numbers: heights relative to the ground
-under the base (the class must not depend on absolute z), clipped to
-+-FEATURE_CLIP_M and divided by FEATURE_SCALE_M. The weights file is a plain .npz (no
-pickle, so no code runs on load) with
+Why a CNN: under the Table III height noise (uniform +-0.1 m per cell, std 5.8 cm) a
+2.5 cm stair riser or a 1.4 cm rough-slope bump is invisible cell by cell; it shows
+only after averaging many cells along the structure's own extent (a riser's length, a
+0.2 m bump). 3x3 convolutions with stride 2 pool exactly that way and learn where to
+look; a dense layer on raw cells (the earlier MLP: 0.51 min recall on noisy maps)
+cannot average an edge that may sit anywhere at any yaw.
 
-    format          "solo12_terrain_mlp/1"
-    classes         the class names, in output order (must equal TERRAIN_CLASSES)
-    height_map_shape (33, 21)
-    feature_clip_m, feature_scale_m   the input clip and scale used in training
-    w0, b0, w1, b1, ..., wK, bK   dense layers (x @ w + b; w stored float16), ReLU
-                    between them, logits out
+Input (`map_channels`, shared with train_classifier.py): one channel per (kind, clip,
+scale) triple, clipped to +-clip_m and divided by scale_m. Kind `relative`: heights
+relative to the ground under the base (the class must not depend on absolute z);
+with +-1 m / 0.25 m it keeps trench walls and bridge drops. Kind `plane_residual`:
+heights minus the map's least-squares plane; with +-0.15 m / 0.05 m a slope is ~0
+there and bumps and risers get a usable size, so the network need not learn to
+subtract a plane under noise (clipping a tilted map instead distorts the noise).
+
+Network: conv 3x3 (padding 1, stride s_i) + ReLU, ..., flatten in (row, column,
+channel) order, dense + ReLU, ..., dense to the 6 class logits. The weights file is a
+plain .npz (no pickle, so no code runs on load) with
+
+    format              "solo12_terrain_cnn/1"
+    classes             the class names, in output order (must equal TERRAIN_CLASSES)
+    height_map_shape    (33, 21)
+    input_kinds, input_clip_m, input_scale_m   per input channel
+    conv_strides        (n_conv,) int
+    conv{i}_w (3, 3, c_in, c_out) [float16 ok], conv{i}_b (c_out,)
+    dense{i}_w (n_in, n_out) [float16 ok], dense{i}_b (n_out,)
+    meta_*              free-form strings (training seed, command, ...)
 """
 
 from __future__ import annotations
@@ -20,20 +35,19 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
-from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_SIZE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
+from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 from solo12_terrain_classifier.classifier import check_height_maps
 
-WEIGHTS_FORMAT = "solo12_terrain_mlp/1"
-DEFAULT_WEIGHTS_PATH = Path(__file__).resolve().parent / "weights" / "terrain_mlp.npz"
-# Trench walls are 0.8 m, bridge drops 2 m: +-1 m keeps both visible while one deep pit
-# cannot swamp the rest of the input; dividing by 0.25 m brings a 2.5 cm step to 0.1.
-FEATURE_CLIP_M = 1.0
-FEATURE_SCALE_M = 0.25
+WEIGHTS_FORMAT = "solo12_terrain_cnn/1"
+DEFAULT_WEIGHTS_PATH = Path(__file__).resolve().parent / "weights" / "terrain_cnn.npz"
+# (kind, clip m, scale m) of each input channel; see the module docstring.
+INPUT_CHANNELS_M = (("relative", 1.0, 0.25), ("plane_residual", 0.15, 0.05))
+CHANNEL_KINDS = ("relative", "plane_residual")
 # The reference height is the mean of the cells with |x| <= 0.1 m, |y| <= 0.05 m (15 cells):
-# the ground under the base, averaged against noise. (A median of the whole map would do as
-# well but np.partition costs ~15 ms for 1024 maps; this costs ~0.03 ms.)
+# the ground under the base, averaged against noise (std 5.8 / sqrt(15) = 1.5 cm). A median of
+# the whole map would do as well but np.partition costs ~15 ms for 1024 maps.
 REFERENCE_HALF_SIZE_M = (0.1, 0.05)
 _REFERENCE_CELLS = np.flatnonzero(
     (
@@ -41,79 +55,120 @@ _REFERENCE_CELLS = np.flatnonzero(
         & (np.abs(HEIGHT_MAP_Y_M)[None, :] <= REFERENCE_HALF_SIZE_M[1] + 1e-9)
     ).ravel()
 )
+_X, _Y = np.meshgrid(HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M, indexing="ij")
+# Orthonormal basis of the planes a + b x + c y over the grid: residual = z - Q (Q^T z).
+_PLANE_BASIS = np.linalg.qr(np.stack([np.ones(_X.size), _X.ravel(), _Y.ravel()], axis=1))[0].astype(
+    np.float32
+)
+# Maps per forward block: keeps the im2col buffers (~14 MB at 256 maps) in cache-sized pieces.
+BLOCK_MAPS = 256
 
 
-_NX, _NY = HEIGHT_MAP_SHAPE
-# 693 heights + 31 x 21 |d2z/dx2| + 33 x 19 |d2z/dy2| = 1971 inputs.
-FEATURE_SIZE = HEIGHT_MAP_SIZE + (_NX - 2) * _NY + _NX * (_NY - 2)
-
-
-def map_features(
-    height_maps_m: np.ndarray, clip_m: float = FEATURE_CLIP_M, scale_m: float = FEATURE_SCALE_M
-) -> np.ndarray:
-    """(N, 693) absolute heights -> (N, FEATURE_SIZE) float32 network input.
-
-    The heights relative to the ground under the base, then the absolute second
-    differences along x and along y (z[i+1] - 2 z[i] + z[i-1]), all clipped to +-clip_m
-    and divided by scale_m. A dense layer on heights alone sees where things are but
-    cannot count step edges or bumps that sit anywhere at any yaw; on |second
-    differences| it can with one weighted sum, and a plane (a slope) is zero there, so
-    bumps on a slope stand out. (With the same training budget, 3000 maps per class and 15
-    epochs, |first differences| instead reached 0.91 clean validation accuracy, these 0.985.)
-    """
+def map_channels(height_maps_m: np.ndarray, channels_m: tuple[tuple[str, float, float], ...]) -> np.ndarray:
+    """(N, 693) absolute heights -> (N, 33, 21, len(channels_m)) float32 network input."""
     maps = np.asarray(height_maps_m, dtype=np.float32)
     n_maps = maps.shape[0]
-    out = np.empty((n_maps, FEATURE_SIZE), dtype=np.float32)
-    reference = maps[:, _REFERENCE_CELLS].mean(axis=1, keepdims=True)
-    np.subtract(maps, reference, out=out[:, :HEIGHT_MAP_SIZE])
-    grid = maps.reshape(n_maps, _NX, _NY)
-    n_ddx = (_NX - 2) * _NY
-    ddx = out[:, HEIGHT_MAP_SIZE : HEIGHT_MAP_SIZE + n_ddx].reshape(n_maps, _NX - 2, _NY)
-    ddy = out[:, HEIGHT_MAP_SIZE + n_ddx :].reshape(n_maps, _NX, _NY - 2)
-    np.subtract(grid[:, 2:, :], grid[:, 1:-1, :], out=ddx)
-    ddx -= grid[:, 1:-1, :]
-    ddx += grid[:, :-2, :]
-    np.subtract(grid[:, :, 2:], grid[:, :, 1:-1], out=ddy)
-    ddy -= grid[:, :, 1:-1]
-    ddy += grid[:, :, :-2]
-    curvature = out[:, HEIGHT_MAP_SIZE:]
-    np.abs(curvature, out=curvature)
-    np.clip(out, -clip_m, clip_m, out=out)
-    out *= np.float32(1.0 / scale_m)
+    # Relative to the reference first, so float32 keeps mm resolution at any absolute z.
+    relative = maps - maps[:, _REFERENCE_CELLS].mean(axis=1, keepdims=True)
+    sources: dict[str, np.ndarray] = {}
+    out = np.empty((n_maps, *HEIGHT_MAP_SHAPE, len(channels_m)), dtype=np.float32)
+    for k, (kind, clip_m, scale_m) in enumerate(channels_m):
+        if kind not in sources:
+            if kind == "relative":
+                source = relative
+            elif kind == "plane_residual":
+                source = relative - (relative @ _PLANE_BASIS) @ _PLANE_BASIS.T
+            else:
+                raise ValueError(f"unknown input channel kind {kind!r}; expected one of {CHANNEL_KINDS}")
+            sources[kind] = source.reshape(n_maps, *HEIGHT_MAP_SHAPE)
+        np.clip(sources[kind], -clip_m, clip_m, out=out[..., k])
+        out[..., k] *= np.float32(1.0 / scale_m)
     return out
 
 
+def conv_output_size(size: int, stride: int) -> int:
+    """Output length of a 3-tap convolution with padding 1 (as torch: (size + 2 - 3) // stride + 1)."""
+    return (size - 1) // stride + 1
+
+
+def conv3x3_relu(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, stride: int) -> np.ndarray:
+    """(N, H, W, C_in) -> (N, H', W', C_out): 3x3 cross-correlation, zero padding 1, then ReLU.
+
+    im2col (the 9 shifted views side by side) and one matmul; weight is (3, 3, C_in, C_out),
+    i.e. torch's (C_out, C_in, 3, 3) permuted (2, 3, 1, 0).
+    """
+    n, h, w, c_in = x.shape
+    h_out, w_out = conv_output_size(h, stride), conv_output_size(w, stride)
+    padded = np.zeros((n, h + 2, w + 2, c_in), dtype=np.float32)
+    padded[:, 1:-1, 1:-1, :] = x
+    cols = np.empty((n, h_out, w_out, 3, 3, c_in), dtype=np.float32)
+    span_y, span_x = stride * (h_out - 1) + 1, stride * (w_out - 1) + 1
+    for ky in range(3):
+        for kx in range(3):
+            cols[:, :, :, ky, kx, :] = padded[:, ky : ky + span_y : stride, kx : kx + span_x : stride, :]
+    out = cols.reshape(n * h_out * w_out, 9 * c_in) @ weight.reshape(9 * c_in, -1)
+    out += bias
+    np.maximum(out, 0.0, out=out)
+    return out.reshape(n, h_out, w_out, -1)
+
+
+def _float32(arrays: list[np.ndarray]) -> list[np.ndarray]:
+    return [np.ascontiguousarray(a, dtype=np.float32) for a in arrays]
+
+
 class LearnedClassifier:
-    """Dense ReLU network over `map_features`; weights from a no-pickle .npz."""
+    """Strided 3x3 CNN + dense head over `map_channels`; weights from a no-pickle .npz."""
 
     kind = "learned"
 
     def __init__(
         self,
-        weights: list[np.ndarray],
-        biases: list[np.ndarray],
-        feature_clip_m: float = FEATURE_CLIP_M,
-        feature_scale_m: float = FEATURE_SCALE_M,
+        conv_weights: list[np.ndarray],
+        conv_biases: list[np.ndarray],
+        conv_strides: list[int],
+        dense_weights: list[np.ndarray],
+        dense_biases: list[np.ndarray],
+        input_channels_m: tuple[tuple[str, float, float], ...] = INPUT_CHANNELS_M,
     ) -> None:
-        if len(weights) != len(biases) or not weights:
-            raise ValueError("need one bias per weight matrix and at least one layer")
-        width = FEATURE_SIZE
-        for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
-            if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
+        channels = tuple((str(k), float(c), float(s)) for k, c, s in input_channels_m)
+        if not channels or not all(k in CHANNEL_KINDS and c > 0.0 and s > 0.0 for k, c, s in channels):
+            raise ValueError(
+                f"input channels {channels}: need at least one, kinds in {CHANNEL_KINDS}, "
+                "clip and scale positive"
+            )
+        if not (len(conv_weights) == len(conv_biases) == len(conv_strides)):
+            raise ValueError("need one bias and one stride per convolution")
+        if len(dense_weights) != len(dense_biases) or not dense_weights:
+            raise ValueError("need one bias per dense layer and at least one dense layer")
+        (h, w), c = HEIGHT_MAP_SHAPE, len(channels)
+        for i, (kernel, b, s) in enumerate(zip(conv_weights, conv_biases, conv_strides, strict=True)):
+            if kernel.shape[:3] != (3, 3, c) or kernel.ndim != 4 or b.shape != (kernel.shape[3],):
                 raise ValueError(
-                    f"layer {i}: weight {w.shape} / bias {b.shape} do not chain from width {width}"
+                    f"conv {i}: weight {kernel.shape} / bias {b.shape} do not chain from {c} channels "
+                    "(expected (3, 3, c_in, c_out) and (c_out,))"
                 )
-            if not (np.isfinite(w).all() and np.isfinite(b).all()):
-                raise ValueError(f"layer {i}: non-finite weights")
-            width = w.shape[1]
+            if int(s) not in (1, 2):
+                raise ValueError(f"conv {i}: stride {s}, expected 1 or 2")
+            h, w, c = conv_output_size(h, int(s)), conv_output_size(w, int(s)), kernel.shape[3]
+        width = h * w * c
+        for i, (dense, b) in enumerate(zip(dense_weights, dense_biases, strict=True)):
+            if dense.ndim != 2 or dense.shape[0] != width or b.shape != (dense.shape[1],):
+                raise ValueError(
+                    f"dense {i}: weight {dense.shape} / bias {b.shape} do not chain from width {width}"
+                )
+            width = dense.shape[1]
         if width != len(TERRAIN_CLASSES):
             raise ValueError(f"network has {width} outputs; expected {len(TERRAIN_CLASSES)} classes")
-        self.weights = [np.ascontiguousarray(w, dtype=np.float32) for w in weights]
-        self.biases = [np.ascontiguousarray(b, dtype=np.float32) for b in biases]
-        if not (feature_clip_m > 0.0 and feature_scale_m > 0.0):
-            raise ValueError(f"feature clip {feature_clip_m} and scale {feature_scale_m} must be positive")
-        self.feature_clip_m = float(feature_clip_m)
-        self.feature_scale_m = float(feature_scale_m)
+        for name, array in (
+            *((f"conv {i}", a) for i, a in enumerate([*conv_weights, *conv_biases])),
+            *((f"dense {i}", a) for i, a in enumerate([*dense_weights, *dense_biases])),
+        ):
+            if not np.isfinite(array).all():
+                raise ValueError(f"{name}: non-finite weights")
+        self.conv_weights, self.conv_biases = _float32(conv_weights), _float32(conv_biases)
+        self.conv_strides = [int(s) for s in conv_strides]
+        self.dense_weights, self.dense_biases = _float32(dense_weights), _float32(dense_biases)
+        self.input_channels_m = channels
 
     @classmethod
     def from_file(cls, path: str | Path) -> LearnedClassifier:
@@ -138,18 +193,30 @@ class LearnedClassifier:
         shape = tuple(int(v) for v in arrays.get("height_map_shape", ()))
         if shape != HEIGHT_MAP_SHAPE:
             raise ValueError(f"{path}: height map shape {shape}, expected {HEIGHT_MAP_SHAPE}")
-        n_layers = sum(1 for key in arrays if key.startswith("w") and key[1:].isdigit())
         try:
-            weights = [arrays[f"w{i}"] for i in range(n_layers)]
-            biases = [arrays[f"b{i}"] for i in range(n_layers)]
+            kinds, clips, scales = arrays["input_kinds"], arrays["input_clip_m"], arrays["input_scale_m"]
+            strides = [int(s) for s in arrays["conv_strides"].ravel()]
+            n_dense = sum(1 for key in arrays if key.startswith("dense") and key.endswith("_w"))
+            conv = [(arrays[f"conv{i}_w"], arrays[f"conv{i}_b"]) for i in range(len(strides))]
+            dense = [(arrays[f"dense{i}_w"], arrays[f"dense{i}_b"]) for i in range(n_dense)]
         except KeyError as exc:
-            raise ValueError(f"{path}: missing layer array {exc}") from None
+            raise ValueError(f"{path}: missing array {exc}") from None
+        if not (kinds.shape == clips.shape == scales.shape) or clips.ndim != 1:
+            raise ValueError(
+                f"{path}: input_kinds {kinds.shape}, input_clip_m {clips.shape} and "
+                f"input_scale_m {scales.shape} must be equal-length vectors"
+            )
+        if kinds.dtype.kind != "U":
+            raise ValueError(f"{path}: input_kinds must be strings, got dtype {kinds.dtype}")
         try:
-            clip_m, scale_m = float(arrays["feature_clip_m"]), float(arrays["feature_scale_m"])
-        except KeyError as exc:
-            raise ValueError(f"{path}: missing {exc}") from None
-        try:
-            return cls(weights, biases, feature_clip_m=clip_m, feature_scale_m=scale_m)
+            return cls(
+                [w for w, _ in conv],
+                [b for _, b in conv],
+                strides,
+                [w for w, _ in dense],
+                [b for _, b in dense],
+                tuple(zip(kinds.tolist(), clips.tolist(), scales.tolist(), strict=True)),
+            )
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from None
 
@@ -159,12 +226,16 @@ class LearnedClassifier:
             "format": np.array(WEIGHTS_FORMAT),
             "classes": np.array(TERRAIN_CLASSES),
             "height_map_shape": np.array(HEIGHT_MAP_SHAPE, dtype=np.int64),
-            "feature_clip_m": np.array(self.feature_clip_m),
-            "feature_scale_m": np.array(self.feature_scale_m),
+            "input_kinds": np.array([k for k, _, _ in self.input_channels_m]),
+            "input_clip_m": np.array([c for _, c, _ in self.input_channels_m]),
+            "input_scale_m": np.array([s for _, _, s in self.input_channels_m]),
+            "conv_strides": np.array(self.conv_strides, dtype=np.int64),
         }
-        # Weight matrices as float16 halve the file (the logits move by ~1e-3); biases stay float32.
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            arrays[f"w{i}"], arrays[f"b{i}"] = w.astype(np.float16), b
+        # Weights as float16 halve the file (logits move by ~1e-3); biases stay float32.
+        for i, (w, b) in enumerate(zip(self.conv_weights, self.conv_biases, strict=True)):
+            arrays[f"conv{i}_w"], arrays[f"conv{i}_b"] = w.astype(np.float16), b
+        for i, (w, b) in enumerate(zip(self.dense_weights, self.dense_biases, strict=True)):
+            arrays[f"dense{i}_w"], arrays[f"dense{i}_b"] = w.astype(np.float16), b
         for key, value in metadata.items():
             arrays[f"meta_{key}"] = np.array(str(value))
         Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -172,9 +243,19 @@ class LearnedClassifier:
 
     def logits(self, height_maps_m: np.ndarray) -> np.ndarray:
         """(N, 693) absolute heights -> (N, 6) class logits."""
-        x = map_features(check_height_maps(height_maps_m), self.feature_clip_m, self.feature_scale_m)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+        maps = check_height_maps(height_maps_m)
+        out = np.empty((maps.shape[0], len(TERRAIN_CLASSES)), dtype=np.float32)
+        for start in range(0, maps.shape[0], BLOCK_MAPS):
+            block = slice(start, start + BLOCK_MAPS)
+            out[block] = self._forward(map_channels(maps[block], self.input_channels_m))
+        return out
+
+    def _forward(self, x: np.ndarray) -> np.ndarray:
+        for w, b, s in zip(self.conv_weights, self.conv_biases, self.conv_strides, strict=True):
+            x = conv3x3_relu(x, w, b, s)
+        x = x.reshape(x.shape[0], -1)
+        last = len(self.dense_weights) - 1
+        for i, (w, b) in enumerate(zip(self.dense_weights, self.dense_biases, strict=True)):
             x = x @ w + b
             if i < last:
                 np.maximum(x, 0.0, out=x)
