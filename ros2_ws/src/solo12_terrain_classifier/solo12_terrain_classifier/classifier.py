@@ -5,7 +5,7 @@ classifier_node calls it for one map, so both classifiers are vectorised over N
 and neither needs torch at run time. Ids index `classes.TERRAIN_CLASSES`.
 
     clf = make_classifier("rule")        # the paper's stripe rule (+ slope/stairs/rough)
-    clf = make_classifier("learned")     # small MLP, weights shipped under weights/
+    clf = make_classifier("learned")     # small CNN run in numpy, weights shipped under weights/
     ids = clf.classify(height_maps_m)    # (N, 693) absolute heights -> (N,) int64
 """
 
