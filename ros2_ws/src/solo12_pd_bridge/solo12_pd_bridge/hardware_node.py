@@ -20,7 +20,6 @@ then carry the simulation's real-time factor and the time it dropped.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -32,6 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
+from solo12_description.realtime import set_thread_fifo
 from solo12_description.ros_executor import spin_until_shutdown
 from solo12_description.ros_params import declare_param
 from std_msgs.msg import String
@@ -191,11 +191,11 @@ class HardwareNode(Node):
         elif self._rt_priority > 1:
             # The ROS thread holds the GIL while it takes a command: descheduled at normal priority
             # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
-            _set_thread_fifo(self._rt_priority - 1)
+            set_thread_fifo(self._rt_priority - 1)
 
     def _run(self) -> None:
         if self._rt_priority > 0:
-            self._rt_error = _set_thread_fifo(self._rt_priority)
+            self._rt_error = set_thread_fifo(self._rt_priority)
         self._scheduled.set()
         try:
             self._run_cycles()
@@ -379,15 +379,6 @@ class HardwareNode(Node):
         # spin_until_shutdown destroys the node before shutting rclpy down: stop the loop first.
         self.shutdown()
         super().destroy_node()
-
-
-def _set_thread_fifo(priority: int) -> str:
-    """SCHED_FIFO for the calling thread (Linux); '' on success, else why not."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))  # pid 0: this thread
-        return ""
-    except (AttributeError, OSError, ValueError) as error:
-        return str(error) or type(error).__name__
 
 
 def main(args=None) -> None:

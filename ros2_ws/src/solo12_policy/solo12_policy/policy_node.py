@@ -17,7 +17,6 @@ A missing, corrupt or mismatched bundle: one log line with the reason, exit code
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 
@@ -30,6 +29,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
+from solo12_description.realtime import set_thread_fifo
 from solo12_description.ros_executor import spin_until_shutdown
 
 from solo12_policy.bundle import BundleError, load_bundle
@@ -281,15 +281,6 @@ class PolicyNode(Node):
     def destroy_node(self) -> None:
         self.loop.stop()
         super().destroy_node()
-
-
-def set_thread_fifo(priority: int) -> bool:
-    """SCHED_FIFO for the calling thread (Linux); False where not permitted."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        return True
-    except (AttributeError, OSError):
-        return False
 
 
 def _desc(text: str):

@@ -30,10 +30,11 @@ send the bridge stale-looking targets in a row for nothing.
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Callable
+
+from solo12_description.realtime import set_thread_fifo
 
 from solo12_policy.loop_stats import RollingStats
 
@@ -79,12 +80,8 @@ class RateLoop:
     def _set_scheduling(self) -> None:
         if self.realtime_priority <= 0:
             return
-        try:
-            # pid 0 = the calling thread on Linux: only the loop thread becomes real time.
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.realtime_priority))
-            self.realtime = True
-        except (AttributeError, OSError) as exc:
-            self.realtime_error = str(exc) or type(exc).__name__
+        self.realtime_error = set_thread_fifo(self.realtime_priority)
+        self.realtime = not self.realtime_error
 
     def stop(self, timeout_s: float = 1.0) -> None:
         self._stop.set()
