@@ -104,3 +104,33 @@ def test_rpy_of_known_rotations():
     # A yaw of 90 degrees: the world x axis is the base's -y axis.
     world_x = np.array([[1.0, 0.0, 0.0]])
     np.testing.assert_allclose(rotate_world_to_base(quats[:1], world_x), [[0.0, -1.0, 0.0]], atol=1e-12)
+
+
+def test_leaving_the_heightfield_is_a_time_out_not_a_termination():
+    # Level hfield of +-30 m: a base 29.5 m out is within the 1 m edge margin; past the edge it
+    # would fall without end, piling up foot-clearance cost.
+    env = small_env(
+        terrain="level_hfield", collision_model="primitives", randomisation=RandomisationConfig(enabled=False)
+    )
+    qpos = np.zeros((1, 19))
+    qpos[0, :3] = [29.5, 0.0, C.SPAWN_HEIGHT_M]
+    qpos[0, 3] = 1.0
+    qpos[0, 7:] = C.NOMINAL_JOINT_POS
+    env.backend.set_state(np.array([0]), qpos, np.zeros((1, 18)))
+    _, _, dones, extras = env.step(torch.zeros(4, 12))
+    assert dones.tolist() == [1, 0, 0, 0] and extras["time_outs"].tolist() == [1, 0, 0, 0]
+    env.close()
+
+
+def test_matrix_terrain_edge_margin():
+    from types import SimpleNamespace
+
+    from solo12_terrain_classifier.heightfield import HeightField
+
+    from training.terrain_curriculum import OFF_FIELD_MARGIN_M, MatrixTerrain
+
+    zeros = np.zeros((101, 51), dtype=np.float32)  # x 0..10 m, y 0..5 m at 0.1 m
+    terrain = SimpleNamespace(field=HeightField(zeros, 0.1, (0.0, 0.0), zeros.astype(np.uint8)))
+    m = OFF_FIELD_MARGIN_M
+    xy = np.array([[5, 2.5], [m + 0.01, 2.5], [m - 0.01, 2.5], [5, 5 - m + 0.01], [10 - m + 0.01, 1]])
+    assert MatrixTerrain.off_field(terrain, xy).tolist() == [False, False, True, True, True]

@@ -116,7 +116,8 @@ class Solo12Env(VecEnv):
         self.commands.update_heading_yaw_rate(rpy[:, 2])
         non_finite = ~(np.all(np.isfinite(res.qpos), axis=1) & np.all(np.isfinite(res.qvel), axis=1))
         terminated = res.base_contact | (np.abs(rpy[:, 0]) > self.cfg.terminate_roll_rad) | non_finite
-        time_out = self._episode_step >= self.max_episode_length
+        # Leaving the terrain is cut like a time-out: bootstrapped, not penalised.
+        time_out = (self._episode_step >= self.max_episode_length) | self.terrain.off_field(res.qpos[:, :2])
         done = terminated | time_out
 
         foot_contact = res.foot_force_n > FOOT_CONTACT_FORCE_N

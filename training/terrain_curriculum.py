@@ -17,6 +17,11 @@ from solo12_terrain_classifier.heightmap import HeightMapSampler
 NARROW_TYPES = ("trench", "bridge")
 MAX_INIT_LEVEL = 2
 TERRAIN_GEOM = "terrain"
+# A robot that walks off the heightfield falls without end (no base contact ever ends the
+# episode) while its foot-clearance cost grows with the fall: measured, one such env drove the
+# mean episode reward of a run to -2e4. Within this margin of the edge the episode is cut as a
+# time-out (the robot did nothing wrong). 1 m > the height map's 0.8 m half-length.
+OFF_FIELD_MARGIN_M = 1.0
 
 
 class FlatTerrain:
@@ -28,6 +33,10 @@ class FlatTerrain:
 
     def attach_to_spec(self, spec) -> None:
         pass  # build_spec(floor=True) already has the plane
+
+    def off_field(self, xy_m: np.ndarray) -> np.ndarray:
+        """Bases past the edge of the ground (none: the plane is infinite)."""
+        return np.zeros(len(xy_m), dtype=bool)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
         return np.zeros(len(xy_m))
@@ -57,6 +66,9 @@ class LevelHeightfieldTerrain(FlatTerrain):
         engines.add_heightfield_to_mjspec(spec, field, name=TERRAIN_GEOM)
         mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
 
+    def off_field(self, xy_m: np.ndarray) -> np.ndarray:
+        return np.any(np.abs(xy_m) > self.HALF_SIZE_M - OFF_FIELD_MARGIN_M, axis=1)
+
 
 class MatrixTerrain:
     """The shared generator's terrain matrix as a MuJoCo heightfield, sampler and classifier."""
@@ -79,6 +91,13 @@ class MatrixTerrain:
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
         return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
+
+    def off_field(self, xy_m: np.ndarray) -> np.ndarray:
+        """Bases within OFF_FIELD_MARGIN_M of the heightfield's edge (past it there is no ground)."""
+        x0, x1, y0, y1 = self.field.bounds_m
+        m = OFF_FIELD_MARGIN_M
+        x, y = xy_m[:, 0], xy_m[:, 1]
+        return (x < x0 + m) | (x > x1 - m) | (y < y0 + m) | (y > y1 - m)
 
     def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
         return self.sampler.sample(base_xy_m, yaw_rad)
