@@ -1,7 +1,7 @@
 """`make eval-table`: the ablation Table IV (baseline, +height map, ours) in MuJoCo and PyBullet.
 
     python -m evaluation.make_tables [--sims mujoco pybullet] [--attempts 10] [--seed S]
-                                     [--rows ...] [--keep-existing] [--no-extras]
+                                     [--rows ...] [--keep-existing] [--no-extras] [--only COLUMN ...]
 
 Evaluates the three ablation bundles (policies/solo12_baseline, policies/solo12_heightmap,
 policies/solo12_adaptive; --baseline/--heightmap/--adaptive to point elsewhere) with the
@@ -11,7 +11,8 @@ shown as "not trained", one that can't be loaded as "cannot run" with the reason
 number. Writes reports/table_iv.md (paper's figures and ours side by side, per row and
 simulator), reports/table_iv.json (every attempt) and the table_iv section of
 reports/README.md. --keep-existing keeps the results of simulators not run this time from
-the previous table_iv.json (e.g. MuJoCo now, PyBullet later). Last line:
+the previous table_iv.json (e.g. MuJoCo now, PyBullet later); with --only COLUMN... just those
+columns are (re)run and the rest of the table, and their rows not re-run, are kept. Last line:
 
     sims=... baseline=... heightmap=... adaptive=... all_continuously_success_adaptive_<sim>=...
 """
@@ -160,6 +161,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--rows", nargs="+", default=row_keys, choices=row_keys)
     p.add_argument("--no-extras", action="store_true", help="only the three ablation bundles")
     p.add_argument("--keep-existing", action="store_true", help="keep other sims' results from table_iv.json")
+    p.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="COLUMN",
+        help="evaluate only these columns (e.g. adaptive solo12_flat); with --keep-existing the other "
+        "columns of the simulators run, and rows not re-run, are kept from table_iv.json",
+    )
     p.add_argument("--out", type=Path, default=REPORTS_DIR)
     add_node_param_option(p)
     return p.parse_args(argv)
@@ -184,9 +193,13 @@ def main(argv: list[str] | None = None) -> int:
         "pybullet_node_params": node_params,
         "provenance": {},  # sim -> the lines saying how its columns were made
     }
+    previous: dict = {}
     if args.keep_existing and json_path.is_file():
         previous = json.loads(json_path.read_text())
-        if (previous.get("attempts"), previous.get("seed")) == (args.attempts, args.seed):
+        if (previous.get("attempts"), previous.get("seed")) != (args.attempts, args.seed):
+            previous = {}
+            print("--keep-existing: previous table_iv.json used other attempts/seed; not merged", flush=True)
+        if previous:
             results["sims"] = {s: c for s, c in previous.get("sims", {}).items() if s not in args.sims}
             kept_provenance = previous.get("provenance", {})
             results["provenance"] = {s: kept_provenance.get(s, ["- (not recorded)"]) for s in results["sims"]}
@@ -195,11 +208,19 @@ def main(argv: list[str] | None = None) -> int:
             results["rows"] = sorted(
                 set(results["rows"]) | set(previous.get("rows", [])), key=[r.key for r in TABLE_IV_ROWS].index
             )
-        else:
-            print("--keep-existing: previous table_iv.json used other attempts/seed; not merged", flush=True)
+    if args.only:
+        unknown = sorted(set(args.only) - set(bundles))
+        if unknown:
+            print(f"--only: no such column {unknown}; columns are {sorted(bundles)}", file=sys.stderr)
+            return 2
     for sim in args.sims:
         columns = {}
+        kept = previous.get("sims", {}).get(sim, {}) if args.only else {}
         for name, path in bundles.items():
+            if args.only and name not in args.only:
+                if name in kept:
+                    columns[name] = kept[name]
+                continue
             status, reason = bundle_status(path)
             entry = {"policy": relative(path), "status": status, "reason": reason, "rows": {}}
             print(f"[{sim}] {name}: {relative(path)} ({status}{': ' + reason if reason else ''})", flush=True)
@@ -215,12 +236,18 @@ def main(argv: list[str] | None = None) -> int:
                     node_params=node_params if sim == "pybullet" else None,
                 )
                 entry["rows"] = {r.row: r.to_json() for r in rows}
+                if kept.get(name, {}).get("policy") == entry["policy"]:  # rows not re-run stay
+                    entry["rows"] = {**kept[name].get("rows", {}), **entry["rows"]}
             columns[name] = entry
         results["sims"][sim] = columns
-        results["provenance"][sim] = provenance_lines(
+        lines = provenance_lines(
             invocation("evaluation.make_tables", argv),
             seeds=f"attempt variations seed {args.seed} (evaluation.protocol)",
         ) + [f"- rows run: {', '.join(args.rows)}"]
+        if args.only:
+            earlier = previous.get("provenance", {}).get(sim, [])
+            lines = earlier + [f"- then columns {', '.join(args.only)} (re)run by:"] + lines
+        results["provenance"][sim] = lines
     args.out.mkdir(parents=True, exist_ok=True)
     json_path.write_text(json.dumps(results, indent=1) + "\n")
     provenance = []

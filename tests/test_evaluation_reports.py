@@ -1,5 +1,7 @@
 """Report plumbing: README sections, the Table IV markdown with missing bundles, Table VI figures."""
 
+import json
+
 import pytest
 
 from evaluation import make_tables, table_vi
@@ -155,3 +157,32 @@ def test_readme_command_line_reads_as_typed():
     assert command_line(argv) == "python -m evaluation.make_tables --sims mujoco --rows 'all but'"
     assert relative(REPO_ROOT / "policies" / "solo12_flat") == "policies/solo12_flat"
     assert relative("/elsewhere/bundle") == "/elsewhere/bundle"
+
+
+def test_only_reruns_the_named_column_and_keeps_the_rest(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_evaluate(policy, sim, rows, attempts, seed, progress=None, node_params=None):
+        calls.append((policy, tuple(rows)))
+        outcome = "success" if len(calls) <= 2 else "fell"
+        return [_row(key, [outcome] * attempts, sim) for key in rows]
+
+    monkeypatch.setattr(make_tables, "evaluate_bundle", fake_evaluate)
+    bundles = ["--baseline", "policies/solo12_flat", "--heightmap", "policies/solo12_rough"]
+    bundles += ["--adaptive", str(tmp_path / "missing"), "--no-extras"]
+    common = [*bundles, "--sims", "mujoco", "--attempts", "2", "--out", str(tmp_path)]
+    assert make_tables.main([*common, "--rows", "planar"]) == 0
+    assert len(calls) == 2  # baseline and heightmap; adaptive is not trained
+    assert (
+        make_tables.main([*common, "--rows", "planar_obstacles", "--keep-existing", "--only", "baseline"])
+        == 0
+    )
+    assert len(calls) == 3 and calls[-1][1] == ("planar_obstacles",)
+    columns = json.loads((tmp_path / "table_iv.json").read_text())["sims"]["mujoco"]
+    assert sorted(columns["baseline"]["rows"]) == ["planar", "planar_obstacles"]  # planar kept
+    assert sorted(columns["heightmap"]["rows"]) == ["planar"]  # column kept as it was
+    assert columns["adaptive"]["status"] == "not trained"
+    text = (tmp_path / "table_iv.md").read_text()
+    assert "then columns baseline (re)run by:" in text
+    assert "50%" not in text and "100% (2/2)" in text and "0% (0/2)" in text
+    assert make_tables.main([*common, "--keep-existing", "--only", "nonesuch"]) == 2
