@@ -99,3 +99,45 @@ def test_parse_params_types_and_errors():
     for bad in ("sim_node.gui", "gui=true", "sim.gui=true"):
         with pytest.raises(ValueError, match="expected NODE.NAME=VALUE"):
             parse_params([bad])
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or a zombie waiting for its new parent to reap it."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_a_killed_supervisor_takes_its_children_down():
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    # A supervisor process starts a child the way ManagedProcess does, then dies by SIGKILL
+    # (no chance to clean up): the child must get its SIGINT from the kernel and end.
+    supervisor = textwrap.dedent(
+        """
+        import subprocess, sys, time
+        from solo12_sim.stack_supervisor import _interrupt_when_parent_dies
+        child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                                 start_new_session=True, preexec_fn=_interrupt_when_parent_dies)
+        print(child.pid, flush=True)
+        time.sleep(60)
+        """
+    )
+    parent = subprocess.Popen([sys.executable, "-c", supervisor], stdout=subprocess.PIPE, text=True)
+    try:
+        child_pid = int(parent.stdout.readline())
+        assert not _gone(child_pid)
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 10.0
+        while not _gone(child_pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _gone(child_pid), "the child outlived its killed supervisor"
+    finally:
+        if parent.poll() is None:
+            parent.kill()

@@ -11,10 +11,12 @@ no node outlives the supervisor.
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import os
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Iterable, Mapping
@@ -26,6 +28,9 @@ from pathlib import Path
 DEFAULT_DOMAIN_ID = 142
 DEFAULT_DOMAIN_IDS = range(DEFAULT_DOMAIN_ID, DEFAULT_DOMAIN_ID + 30)
 _LOCK_DIR = Path(tempfile.gettempdir()) / "solo12_ros_domain_locks"
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+# Loaded here, not in the forked child: dlopen after fork can deadlock on a lock another thread held.
+_LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
 class DomainClaim:
@@ -148,6 +153,18 @@ def node_command(spec: NodeSpec) -> list[str]:
     return cmd
 
 
+def _interrupt_when_parent_dies() -> None:
+    """In the child before exec (Linux): SIGINT when the supervising thread dies, however it dies.
+
+    The nodes run in their own sessions (a Ctrl-C in the terminal reaches the supervisor only,
+    which stops them in order), so without this a supervisor killed by SIGTERM or SIGKILL left
+    five orphaned nodes running (seen: `pkill -f evaluation.make_tables`). SIGINT is a clean stop
+    for every node. Elsewhere than Linux nothing happens.
+    """
+    if _LIBC is not None:
+        _LIBC.prctl(PR_SET_PDEATHSIG, int(signal.SIGINT), 0, 0, 0)
+
+
 class ManagedProcess:
     """One running node with its own log file."""
 
@@ -162,6 +179,7 @@ class ManagedProcess:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,
+            preexec_fn=_interrupt_when_parent_dies,
         )
 
     @property
