@@ -51,6 +51,8 @@ class StopRequest:
     def _on_signal(self, signum, _frame) -> None:
         self.signal_name = signal.Signals(signum).name
         self._event.set()
+        for sig in STOP_SIGNALS:  # a second Ctrl-C forces the exit, should the clean stop hang
+            signal.signal(sig, signal.SIG_DFL)
 
     def stop(self) -> None:
         self._event.set()
