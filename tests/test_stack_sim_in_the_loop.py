@@ -154,8 +154,11 @@ def test_bad_inputs_are_rejected_and_the_stack_recovers(walking_stack):
     hold(s, (0.3, 0.0, 0.0), 2.0)
     for label, (names, position, reason) in BAD_JOINT_STATES.items():
         bad = JointState(name=names, position=position, velocity=[0.0] * len(position))
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:  # bad messages among the sim's good ones, 1 s
+        # Bad messages among the sim's good ones for 1.5 s: policy_node logs a rejection at most
+        # once per second per input, so a 1.0 s window could end just before the first log of its
+        # kind was allowed (the previous kind's last log came at the end of its own window).
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:
             bad.header.stamp = c.node.get_clock().now().to_msg()
             bad_pub.publish(bad)
             c.send_cmd_vel(0.3)
