@@ -15,21 +15,19 @@ bridge and policy run 0.25 s joint-state/IMU/target timeouts, and hardware_node'
 from __future__ import annotations
 
 import math
-import os
 import time
 from pathlib import Path
 
 import pytest
 import yaml
-from ros_harness import REPO
 from solo12_pd_bridge.hardware_config import default_config_path
 from solo12_sim.stack_session import StackSession
 from solo12_sim.stack_supervisor import NodeSpec
 from solo12_sim.world import FALL_BASE_HEIGHT_M, FALL_TILT_RAD
+from stack_harness import SHIPPED_POLICY, hold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-SHIPPED_POLICY = Path(os.environ.get("SOLO12_STACK_TEST_POLICY", REPO / "policies" / "solo12_flat"))
 COMMAND_TIMEOUT_S = 0.25  # hardware_node's /joint_commands watchdog in this session (robot: 0.05)
 WALK_VX_MPS = 0.3
 WALK_S = 10.0
@@ -58,29 +56,8 @@ def walking_stack(domain_id, tmp_path):
         policy_dir=str(SHIPPED_POLICY),
         actuator=hardware_actuator(tmp_path),
     )
-    try:
-        session.start()
-        session.stand_up_and_walk()
-        hold(session, (0.0, 0.0, 0.0), 1.0)
-        yield session
-        client = session.require_client()
-        assert client.watch.joint_commands_received > 100
-        assert client.watch.non_finite_joint_commands == 0, "a non-finite joint command was published"
-        assert client.watch.non_finite_joint_targets == 0, "a non-finite joint target was published"
-    finally:
-        session.stop()
-
-
-def hold(
-    session: StackSession, cmd: tuple[float, float, float], seconds: float, period_s: float = 0.05
-) -> None:
-    """Publish cmd at 20 Hz for `seconds`, checking that every node is alive."""
-    client = session.require_client()
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        client.send_cmd_vel(*cmd)
-        client.spin_for(period_s)
-        session.check_alive()
+    with walking(session) as s:
+        yield s
 
 
 def hardware_diagnostics(session: StackSession) -> dict[str, str]:

@@ -10,50 +10,23 @@ speeds, angles and states, measured over windows long enough for a loaded machin
 from __future__ import annotations
 
 import math
-import os
 import time
-from pathlib import Path
 
 import pytest
 from rclpy.qos import qos_profile_sensor_data
-from ros_harness import REPO
 from sensor_msgs.msg import JointState
 from solo12_description import constants as C
 from solo12_sim.stack_session import StackSession
+from stack_harness import SHIPPED_POLICY, hold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-# The shipped policy; SOLO12_STACK_TEST_POLICY points the tests at another bundle (a new export).
-SHIPPED_POLICY = Path(os.environ.get("SOLO12_STACK_TEST_POLICY", REPO / "policies" / "solo12_flat"))
 
 
 @pytest.fixture
 def walking_stack(domain_id, tmp_path):
     """The stack standing, then walking (bridge `walking`), with a zero command."""
-    session = StackSession(tmp_path / "logs", domain_id=domain_id, policy_dir=str(SHIPPED_POLICY))
-    try:
-        session.start()
-        session.stand_up_and_walk()
-        client = session.require_client()
-        hold(session, (0.0, 0.0, 0.0), 1.0)
-        yield session
-        assert client.watch.joint_commands_received > 100
-        assert client.watch.non_finite_joint_commands == 0, "a non-finite joint command was published"
-        assert client.watch.non_finite_joint_targets == 0, "a non-finite joint target was published"
-    finally:
-        session.stop()
-
-
-def hold(
-    session: StackSession, cmd: tuple[float, float, float], seconds: float, period_s: float = 0.05
-) -> None:
-    """Publish cmd at 20 Hz for `seconds`, checking that every node is alive."""
-    client = session.require_client()
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        client.send_cmd_vel(*cmd)
-        client.spin_for(period_s)
-        session.check_alive()
+    with walking(StackSession(tmp_path / "logs", domain_id=domain_id, policy_dir=str(SHIPPED_POLICY))) as s:
+        yield s
 
 
 def upright(session: StackSession) -> bool:
