@@ -131,6 +131,14 @@ def noise_vector(term_names: Sequence[str] = FULL_OBS_TERMS, noise_level: float 
     return _concat_per_term(term_names, lambda term: term.noise * noise_level * term.scale_vector())
 
 
+@functools.lru_cache(maxsize=32)
+def _noise_amplitude_f32(term_names: tuple[str, ...], noise_level: float) -> np.ndarray:
+    """noise_vector as float32, once per term list (add_noise runs every training step)."""
+    amplitude = noise_vector(term_names, noise_level).astype(np.float32)
+    amplitude.setflags(write=False)
+    return amplitude
+
+
 def add_noise(
     obs: np.ndarray,
     rng: np.random.Generator,
@@ -138,14 +146,14 @@ def add_noise(
     noise_level: float = 1.0,
 ) -> np.ndarray:
     """obs + U(-1, 1) * noise_vector, clipped again to +-OBS_CLIP (legged_gym order)."""
-    amplitude = noise_vector(term_names, noise_level)
+    amplitude = _noise_amplitude_f32(tuple(term_names), float(noise_level))
     if obs.shape[-1:] != amplitude.shape:
         raise ValueError(f"observation has shape {obs.shape}, expected (..., {amplitude.size})")
     # float32 throughout, in place: the training env adds noise to 1024 x 741 values every step.
     noisy = rng.random(obs.shape, dtype=np.float32)
     noisy *= 2.0
     noisy -= 1.0
-    noisy *= amplitude.astype(np.float32)
+    noisy *= amplitude
     noisy += obs
     return np.clip(noisy, -OBS_CLIP, OBS_CLIP, out=noisy)
 
