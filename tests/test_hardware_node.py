@@ -103,8 +103,11 @@ def test_pybullet_adapter_topics_commands_and_command_timeout(domain_id, probe, 
         probe.spin_for(1.5)  # stand on the hold command
         assert got["state"][-1] == "active", proc.output()
         # Joint readings come back through the mapping: the held pose, to within what Kp 5 lets sag.
+        # Median over the 12 joints: the robot drops passive from its spawn height first, and a leg
+        # can end trapped under the body (seen once: one joint 0.88 rad off); a mapping or polarity
+        # error moves most joints by radians (single-motor mapping: tests/test_hardware_loop.py).
         q = np.array(got["joint_states"][-1].position)
-        assert np.abs(q - C.NOMINAL_JOINT_POS).max() < 0.3
+        assert np.median(np.abs(q - C.NOMINAL_JOINT_POS)) < 0.15
         assert got["odom"][-1].pose.pose.position.z > 0.12
 
         sending["on"] = False
