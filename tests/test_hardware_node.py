@@ -72,8 +72,9 @@ def test_unknown_adapter_is_refused(domain_id):
 
 
 def test_pybullet_adapter_topics_commands_and_command_timeout(domain_id, probe, tmp_path):
-    # Timeout relaxed to 0.3 s so a busy machine's DDS jitter cannot trip it; 50 ms is unit-tested.
-    config = write_config(tmp_path, command_timeout_s=0.3)
+    # Timeout relaxed to 1 s so a busy machine cannot trip it (a 301 ms gap in this test's own
+    # 10 ms publisher was seen under load); the 50 ms figure is unit-tested.
+    config = write_config(tmp_path, command_timeout_s=1.0)
     node = probe.node
     got: dict[str, list] = {"joint_states": [], "imu": [], "odom": [], "state": [], "diag": []}
     node.create_subscription(JointState, "joint_states", got["joint_states"].append, BEST_EFFORT)
@@ -122,7 +123,7 @@ def test_pd_bridge_stands_the_robot_up_through_hardware_node(domain_id, probe, t
     """The bridge drives hardware_node exactly as it drives sim_node: stand_up, then damp."""
     from std_srvs.srv import Trigger
 
-    config = write_config(tmp_path, command_timeout_s=0.3)
+    config = write_config(tmp_path, command_timeout_s=1.0)
     node = probe.node
     odom: list[Odometry] = []
     bridge: list[str] = []
