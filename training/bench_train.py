@@ -12,6 +12,7 @@ import io
 import time
 
 import torch
+from solo12_description import mujoco_model
 
 from training.env import Solo12Env
 from training.tasks import PPO_PAPER, get_task
@@ -55,9 +56,18 @@ def main() -> None:
         default=None,
         help="torch threads in the PPO update (default: the train default)",
     )
+    p.add_argument(
+        "--collision-model",
+        default=None,
+        choices=mujoco_model.COLLISION_MODELS,
+        help="robot collision geometry (default: the task's)",
+    )
     args = p.parse_args()
     torch.set_num_threads(args.torch_threads)
-    task = get_task(args.task, num_envs=args.envs, nthread=args.threads)
+    overrides = {"num_envs": args.envs, "nthread": args.threads}
+    if args.collision_model:
+        overrides["collision_model"] = args.collision_model
+    task = get_task(args.task, **overrides)
     if args.paper_nets:
         task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
     env = Solo12Env(task.env)
@@ -94,7 +104,7 @@ def main() -> None:
 
     per_step_ms = 1e3 * collect_s / args.steps
     print(
-        f"task={args.task} envs={args.envs} rollout_threads={args.threads} torch_threads={args.torch_threads}"
+        f"task={args.task} collision_model={task.env.collision_model} envs={args.envs} rollout_threads={args.threads} torch_threads={args.torch_threads}"
     )
     print(f"actor={task.ppo['actor']['hidden_dims']} critic={task.ppo['critic']['hidden_dims']}")
     print(f"env step (batch of {args.envs}): {per_step_ms:.2f} ms")

@@ -29,6 +29,10 @@ class EnvConfig:
     terrain: str = "flat"  # terrain_curriculum.TERRAIN_KINDS: "flat", "level_hfield", "matrix" (10 x 20)
     # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS): meshes
     # against a heightfield cost ~20x a plane, so the terrain tasks collide with primitives.
+    # The flat task keeps the meshes although primitives halve its physics (walking policy,
+    # 1024 envs: 27 vs 57 ms per step, `make bench-train ARGS="--collision-model primitives"`):
+    # a flat policy trained on primitives walked in MuJoCo (450 iterations, 12.6 min: falls 0,
+    # lin 0.041, yaw 0.048) but turned 0.4 of 3 rad in the PyBullet stack's yaw-in-place test.
     collision_model: str = "meshes"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
