@@ -104,7 +104,8 @@ def main() -> None:
 
     per_step_ms = 1e3 * collect_s / args.steps
     print(
-        f"task={args.task} collision_model={task.env.collision_model} envs={args.envs} rollout_threads={args.threads} torch_threads={args.torch_threads}"
+        f"task={args.task} collision_model={task.env.collision_model} envs={args.envs} "
+        f"rollout_threads={args.threads} torch_threads={args.torch_threads}"
     )
     print(f"actor={task.ppo['actor']['hidden_dims']} critic={task.ppo['critic']['hidden_dims']}")
     print(f"env step (batch of {args.envs}): {per_step_ms:.2f} ms")
