@@ -32,7 +32,9 @@ class EnvConfig:
     # The flat task keeps the meshes although primitives halve its physics (walking policy,
     # 1024 envs: 27 vs 57 ms per step, `make bench-train ARGS="--collision-model primitives"`):
     # a flat policy trained on primitives walked in MuJoCo (450 iterations, 12.6 min: falls 0,
-    # lin 0.041, yaw 0.048) but turned 0.4 of 3 rad in the PyBullet stack's yaw-in-place test.
+    # lin 0.041, yaw 0.048) but turned 0.4 of 3 rad in the PyBullet stack's yaw-in-place test
+    # (0.5 rad/s for 6 s; in MuJoCo 0.5-2.0 rad, the shipped mesh-trained bundle 2.6 in both):
+    # a weaker in-place turn of that run, not a geometry mismatch, but not shipped.
     collision_model: str = "meshes"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
