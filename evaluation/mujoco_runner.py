@@ -11,7 +11,7 @@ paper's evaluation measures the policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
 as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
-once every attempt's outcome is final (success, fall, stuck) or the time limit has passed.
+once every attempt's outcome is final (success, fall, off course, stuck) or the time limit has passed.
 A diverged simulation (NaN state) counts as a fall; that env is put back at its start so the
 batch goes on.
 """
@@ -29,7 +29,7 @@ from solo12_terrain_classifier.courses import Course
 from solo12_terrain_classifier.engines import add_heightfield_to_mjspec
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 
-from evaluation.protocol import AttemptPlan, goal_of, heading_commands, off_course
+from evaluation.protocol import AttemptPlan, dropped_off_course, goal_of, heading_commands, left_course
 from evaluation.results import AttemptRecord, RowResult
 from evaluation.scoring import Trajectory, score_attempt, score_if_decided
 from training.backend import MujocoRolloutBackend, StepResult, add_contact_sensors, disable_self_collisions
@@ -91,12 +91,13 @@ class _Recorder:
         self.roll = np.zeros((max_steps + 1, n))
         self.pitch = np.zeros((max_steps + 1, n))
         self.fall = np.zeros((max_steps + 1, n), dtype=bool)
+        self.left = np.zeros((max_steps + 1, n), dtype=bool)
         self.count = 0
 
-    def add(self, t_s, xy, height, roll, pitch, fall) -> None:
+    def add(self, t_s, xy, height, roll, pitch, fall, left) -> None:
         k = self.count
         self.t[k], self.xy[k], self.height[k], self.roll[k], self.pitch[k] = t_s, xy, height, roll, pitch
-        self.fall[k] = fall
+        self.fall[k], self.left[k] = fall, left
         self.count += 1
 
     def trajectory(self, i: int) -> Trajectory:
@@ -108,6 +109,7 @@ class _Recorder:
             self.roll[:k, i].copy(),
             self.pitch[:k, i].copy(),
             external_fall=np.maximum.accumulate(self.fall[:k, i]),  # once fallen, fallen
+            left_course=self.left[:k, i].copy(),
         )
 
 
@@ -142,8 +144,9 @@ def run_row_mujoco(
             yaw = quat_wxyz_to_rpy(res.qpos[:, 3:7])
             xy = res.qpos[:, :2]
             height = res.qpos[:, 2] - course.field.height_at(xy[:, 0], xy[:, 1])
-            fall = diverged | off_course(course, res.qpos[:, :3])
-            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall)
+            fall = diverged | dropped_off_course(course, res.qpos[:, :3])
+            left = left_course(course, res.qpos[:, :3])
+            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall, left)
             if step % DECIDE_EVERY_STEPS == 0 and step > 0:
                 for i in range(n):
                     if decided[i] is None:

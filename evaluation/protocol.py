@@ -112,14 +112,23 @@ def goal_of(course: Course) -> Goal:
     return Goal(course.goal_xy, course.goal_radius_m, course.time_limit_s)
 
 
-def off_course(course: Course, base_xyz_m: np.ndarray) -> np.ndarray:
-    """True where the base left the course: off the strip sideways or dropped below its line.
+def dropped_off_course(course: Course, base_xyz_m: np.ndarray) -> np.ndarray:
+    """True where the base dropped below the course line: a fall the height test can't see.
 
     A robot that fell off the bridge can stand on the low ground at a normal height above
     the terrain under it; against the terrain of the course line it is 2 m too low.
     """
     p = np.asarray(base_xyz_m, dtype=np.float64).reshape(-1, 3)
-    x_min, x_max, y_min, y_max = course.field.bounds_m
-    outside = (p[:, 1] < y_min) | (p[:, 1] > y_max) | (p[:, 0] < x_min) | (p[:, 0] > x_max)
     line_z = course.field.height_at(p[:, 0], np.full(len(p), course.goal_xy[1]))
-    return outside | (p[:, 2] < line_z - OFF_COURSE_DROP_M)
+    return p[:, 2] < line_z - OFF_COURSE_DROP_M
+
+
+def left_course(course: Course, base_xyz_m: np.ndarray) -> np.ndarray:
+    """True where the base is outside the course's strip: sideways, or past its end.
+
+    A failure of its own ("off_course"), not a fall: a robot that drifts sideways and walks
+    past the goal region off the end of the strip is still on its feet.
+    """
+    p = np.asarray(base_xyz_m, dtype=np.float64).reshape(-1, 3)
+    x_min, x_max, y_min, y_max = course.field.bounds_m
+    return (p[:, 1] < y_min) | (p[:, 1] > y_max) | (p[:, 0] < x_min) | (p[:, 0] > x_max)

@@ -29,7 +29,7 @@ import numpy as np
 import yaml
 from solo12_terrain_classifier.courses import Course, load_course
 
-from evaluation.protocol import AttemptPlan, goal_of, heading_commands, off_course
+from evaluation.protocol import AttemptPlan, dropped_off_course, goal_of, heading_commands, left_course
 from evaluation.results import AttemptRecord, RowResult
 from evaluation.scoring import Trajectory, score_if_decided
 
@@ -50,14 +50,18 @@ class AttemptSamples:
         self.roll: list[float] = []
         self.pitch: list[float] = []
         self.fall: list[bool] = []
+        self.left: list[bool] = []
 
-    def add(self, t_s: float, xyz, height_m: float, roll: float, pitch: float, fall: bool) -> None:
+    def add(
+        self, t_s: float, xyz, height_m: float, roll: float, pitch: float, fall: bool, left: bool
+    ) -> None:
         self.t.append(t_s)
         self.xyz.append(tuple(xyz))
         self.height.append(height_m)
         self.roll.append(roll)
         self.pitch.append(pitch)
         self.fall.append(bool(fall or (self.fall[-1] if self.fall else False)))  # once fallen, fallen
+        self.left.append(bool(left))
 
     def __len__(self) -> int:
         return len(self.t)
@@ -71,6 +75,7 @@ class AttemptSamples:
             np.asarray(self.roll),
             np.asarray(self.pitch),
             external_fall=np.asarray(self.fall, dtype=bool),
+            left_course=np.asarray(self.left, dtype=bool),
         )
 
 
@@ -165,8 +170,9 @@ def drive_attempt(session, course: Course, plan: AttemptPlan) -> AttemptRecord:
                     if not reason.startswith("tilt"):
                         client.send_cmd_vel(0.0, 0.0, 0.0)
                         return AttemptRecord(plan, None, f"bridge watchdog, not a fall: {reason}")
-                fall = damped or bool(off_course(course, np.array(xyz))[0])
-                samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall)
+                fall = damped or bool(dropped_off_course(course, np.array(xyz))[0])
+                left = bool(left_course(course, np.array(xyz))[0])
+                samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall, left)
             next_sample += SAMPLE_PERIOD_S
         if now >= next_decide and len(samples) >= 2:
             result = score_if_decided(samples.trajectory(), goal)

@@ -10,7 +10,7 @@ from evaluation.paper_reference import ALL_CONTINUOUSLY
 from evaluation.protocol import AttemptPlan
 from evaluation.scoring import AttemptResult
 
-OUTCOMES = ("success", "fell", "stuck", "timeout", "error")
+OUTCOMES = ("success", "fell", "off_course", "stuck", "timeout", "error")
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,10 @@ the course's time limit (20 s for one obstacle, 120 s for a continuous course)
 without falling and without getting stuck. The scorer sees only a trajectory
 of base poses, so the same code scores MuJoCo runs, PyBullet runs through the
 ROS stack and scripted motions in the tests. A runner may add its own fall
-signal (`external_fall`: off the course, physics diverged, the PD bridge
-damping), which counts like a fall seen in the pose.
+signal (`external_fall`: dropped below the course, physics diverged, the PD
+bridge damping), which counts like a fall seen in the pose, and say where the
+robot left the course's strip (`left_course`): a failure of its own,
+"off_course", since a robot that walks off the end past the goal has not fallen.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class Trajectory:
     roll_rad: np.ndarray  # (N,)
     pitch_rad: np.ndarray  # (N,)
     external_fall: np.ndarray | None = None  # (N,) bool: the runner saw a fall the pose can't show
+    left_course: np.ndarray | None = None  # (N,) bool: the base is outside the course's strip
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -42,8 +45,10 @@ class Trajectory:
             "roll_rad": (self.roll_rad.shape, (n,)),
             "pitch_rad": (self.pitch_rad.shape, (n,)),
         }
-        if self.external_fall is not None:
-            shapes["external_fall"] = (self.external_fall.shape, (n,))
+        for name in ("external_fall", "left_course"):
+            mask = getattr(self, name)
+            if mask is not None:
+                shapes[name] = (mask.shape, (n,))
         for name, (got, want) in shapes.items():
             if got != want:
                 raise ValueError(f"trajectory {name} has shape {got}, expected {want}")
@@ -63,13 +68,13 @@ class Goal:
 @dataclass(frozen=True)
 class AttemptResult:
     success: bool
-    outcome: str  # "success", "fell", "stuck", "timeout"
+    outcome: str  # "success", "fell", "off_course", "stuck", "timeout"
     time_to_goal_s: float | None
     final_distance_to_goal_m: float
 
 
 def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
-    """Success, fall, stuck or time-out, whichever happens first."""
+    """Success, fall, leaving the course, stuck or time-out, whichever happens first."""
     t = trajectory.time_s - trajectory.time_s[0]
     distance = np.linalg.norm(trajectory.base_xy_m - np.asarray(goal.goal_xy_m), axis=1)
     within = t <= goal.time_limit_s
@@ -84,8 +89,10 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
     reached = distance <= goal.goal_radius_m
     stuck = _stuck_mask(t, distance)
 
+    left = np.zeros(len(t), dtype=bool) if trajectory.left_course is None else trajectory.left_course
     first = {
         "fell": _first_index(fell & within),
+        "off_course": _first_index(np.asarray(left, dtype=bool) & within),
         "success": _first_index(reached & within),
         "stuck": _first_index(stuck & within),
     }
@@ -102,7 +109,7 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
 def score_if_decided(trajectory: Trajectory, goal: Goal) -> AttemptResult | None:
     """The final result once it can no longer change, else None (the attempt must go on).
 
-    Success, fall and stuck are first events, so a prefix that shows one has its final
+    Success, fall, leaving the course and stuck are first events, so a prefix that shows one has its final
     outcome; without one, the outcome is known only once the time limit has passed.
     """
     result = score_attempt(trajectory, goal)

@@ -8,9 +8,9 @@ terrain and stairs; trench/bridge; all but inclines/stairs continuously; all con
 each driven by the course's reference command (paper Table V) with a heading controller
 towards the goal (evaluation.protocol). Success (evaluation.scoring): the goal reached within
 the course's time limit (20 s per obstacle, 2 min for a continuous course), no fall, not
-stuck. --sim mujoco runs all attempts of a row as one batch on the training sidecar's physics;
---sim pybullet drives the whole ROS stack (run it under scripts/with_ros.sh). The seed and
-every attempt's start pose and command are printed. One line per row, then:
+stuck, not off the course's strip. --sim mujoco runs all attempts of a row as one batch on
+the training sidecar's physics; --sim pybullet drives the whole ROS stack (run it under
+scripts/with_ros.sh). The seed and every attempt's start pose and command are printed. One line per row, then:
 
     policy=... sim=... all_continuously_success=...
 """

@@ -11,9 +11,10 @@ from evaluation.protocol import (
     COMMAND_SCALE_RANGE,
     START_JITTER_XY_M,
     START_JITTER_YAW_RAD,
+    dropped_off_course,
     goal_of,
     heading_commands,
-    off_course,
+    left_course,
     plan_attempts,
 )
 from evaluation.scoring import Trajectory, score_attempt, success_rate
@@ -92,16 +93,15 @@ def test_a_fall_on_the_course_is_a_failure(courses):
     assert result.outcome == "fell"
 
 
-def test_dropping_off_the_bridge_is_off_course(courses):
+def test_dropping_off_the_bridge_is_a_fall_and_leaving_the_strip_is_off_course(courses):
     course = courses["trench_bridge"]  # bridge from x = 6.5 to 9.5 m, 2 m drop beside it
     on_bridge = np.array([8.0, 0.0, 0.2])
     below_bridge = np.array([8.0, 1.0, -2.0 + 0.2])  # standing on the low ground, 0.2 m above it
-    off_the_strip = np.array([3.0, 2.5, 1.0])  # the strip is 4 m wide: |y| <= 2 m
-    assert off_course(course, np.stack([on_bridge, below_bridge, off_the_strip])).tolist() == [
-        False,
-        True,
-        True,
-    ]
+    off_the_strip = np.array([3.0, 2.5, 0.2])  # the strip is 4 m wide: |y| <= 2 m
+    past_the_end = np.array([course.field.bounds_m[1] + 0.1, 0.0, 0.2])
+    poses = np.stack([on_bridge, below_bridge, off_the_strip, past_the_end])
+    assert dropped_off_course(course, poses).tolist() == [False, True, False, False]
+    assert left_course(course, poses).tolist() == [False, False, True, True]
 
 
 def test_attempt_plans_are_seeded_and_stay_within_the_protocol(courses):

@@ -27,11 +27,11 @@ def _row(key, outcomes, sim="mujoco"):
 
 
 def test_row_line_counts_outcomes_and_errors_are_failures():
-    row = _row("planar", ["success", "fell", "stuck", "error"])
-    assert row.success_rate == 0.25  # 1 of 4: an attempt that could not run is no success
+    row = _row("planar", ["success", "fell", "off_course", "stuck", "error"])
+    assert row.success_rate == 0.2  # 1 of 5: an attempt that could not run is no success
     line = row.line()
     assert line.startswith(
-        "row=planar course=planar success=0.25 (1/4) success=1 fell=1 stuck=1 timeout=0 error=1"
+        "row=planar course=planar success=0.20 (1/5) success=1 fell=1 off_course=1 stuck=1 timeout=0 error=1"
     )
     assert "mean_time_to_goal_s=5.0" in line and "first_error='stack failed'" in line
     assert RowResult.from_json(row.to_json()).outcome_counts() == row.outcome_counts()

@@ -110,3 +110,30 @@ def test_score_if_decided_waits_for_an_event_or_the_time_limit():
     assert score_if_decided(_trajectory(np.zeros((140, 2))), GOAL).outcome == "stuck"
     # 0.15 m/s never reaches the goal; once 20 s have passed the time-out is final.
     assert score_if_decided(_trajectory(_walk(0.15, 21.0)), GOAL).outcome == "timeout"
+
+
+def test_walking_past_the_goal_off_the_strip_is_off_course_not_a_fall():
+    # Drifts 0.6 m sideways (misses the 0.5 m goal circle) and walks on off the strip's end.
+    xy = _walk(0.4, 20.0)
+    xy[:, 1] = -0.6
+    left = xy[:, 0] > 5.0
+    t = _trajectory(xy)
+    drifted = Trajectory(
+        t.time_s, t.base_xy_m, t.base_height_above_terrain_m, t.roll_rad, t.pitch_rad, left_course=left
+    )
+    result = score_attempt(drifted, GOAL)
+    assert result.outcome == "off_course" and not result.success
+    assert result.time_to_goal_s is None
+
+
+def test_left_course_mask_must_match_the_samples():
+    t = _trajectory(_walk(0.4, 2.0))
+    with pytest.raises(ValueError, match="left_course"):
+        Trajectory(
+            t.time_s,
+            t.base_xy_m,
+            t.base_height_above_terrain_m,
+            t.roll_rad,
+            t.pitch_rad,
+            left_course=np.zeros(3, dtype=bool),
+        )
