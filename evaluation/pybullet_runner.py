@@ -170,8 +170,9 @@ def drive_attempt(session, course: Course, plan: AttemptPlan) -> AttemptRecord:
                     if not reason.startswith("tilt"):
                         client.send_cmd_vel(0.0, 0.0, 0.0)
                         return AttemptRecord(plan, None, f"bridge watchdog, not a fall: {reason}")
-                fall = damped or bool(dropped_off_course(course, np.array(xyz))[0])
-                left = bool(left_course(course, np.array(xyz))[0])
+                pose = np.array(xyz)
+                fall = damped or bool(dropped_off_course(course, pose)[0])
+                left = bool(left_course(course, pose)[0])
                 samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall, left)
             next_sample += SAMPLE_PERIOD_S
         if now >= next_decide and len(samples) >= 2:

@@ -89,10 +89,12 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
     reached = distance <= goal.goal_radius_m
     stuck = _stuck_mask(t, distance)
 
-    left = np.zeros(len(t), dtype=bool) if trajectory.left_course is None else trajectory.left_course
+    left = np.zeros(len(t), dtype=bool)
+    if trajectory.left_course is not None:
+        left = np.asarray(trajectory.left_course, dtype=bool)
     first = {
         "fell": _first_index(fell & within),
-        "off_course": _first_index(np.asarray(left, dtype=bool) & within),
+        "off_course": _first_index(left & within),
         "success": _first_index(reached & within),
         "stuck": _first_index(stuck & within),
     }
