@@ -71,6 +71,10 @@ def declared_executables() -> list[tuple[str, str]]:
 
 
 EXECUTABLES = declared_executables()
+# bringup opens the PyBullet GUI by default, and a test machine has no display: sim_node then
+# exits, and bringup's own failure raced the test's SIGINT (once it died by the SIGINT during
+# interpreter shutdown, rc -2). Headless, it runs the real stack until the SIGINT stops it.
+EXTRA_ARGS = {("solo12_sim", "bringup"): ["--headless"]}
 
 
 def test_every_package_is_listed():
@@ -157,7 +161,7 @@ def test_console_script_runs_and_stops_cleanly(
     log_path = tmp_path / f"{executable}.log"
     with open(log_path, "w") as log:
         proc = subprocess.Popen(
-            [str(path)],
+            [str(path), *EXTRA_ARGS.get((package, executable), [])],
             env=env,
             stdout=log,
             stderr=subprocess.STDOUT,
