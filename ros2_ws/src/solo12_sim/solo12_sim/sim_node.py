@@ -282,6 +282,8 @@ def main(args: list[str] | None = None) -> None:
         rclpy.try_shutdown()
         return
     except (ValueError, FileNotFoundError, RuntimeError) as error:  # bad parameter or course: exit once
+        if not rclpy.ok():  # a Ctrl-C shut the context down mid-constructor: that is the error
+            return
         print(f"sim_node: {error}", file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
