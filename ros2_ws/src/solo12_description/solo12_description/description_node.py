@@ -8,15 +8,12 @@ example-robot-data is missing.
 
 from __future__ import annotations
 
-import sys
-
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_text
 
 LATCHED_QOS = QoSProfile(
@@ -39,15 +36,10 @@ class DescriptionNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    try:
-        # Sphere feet: the description names the collision model the simulators run.
-        urdf_text = solo12_urdf_text()
-    except RobotModelNotFound as error:
-        print(f"description_node: {error}", file=sys.stderr)
-        sys.exit(1)
-    rclpy.init(args=args)
-    node = DescriptionNode(urdf_text)
-    spin_until_shutdown(node)
+    # Sphere feet: the description names the collision model the simulators run.
+    run_node(
+        "description_node", lambda: DescriptionNode(solo12_urdf_text()), (RobotModelNotFound,), args=args
+    )
 
 
 if __name__ == "__main__":

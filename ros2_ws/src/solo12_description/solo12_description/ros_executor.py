@@ -16,13 +16,21 @@ SIGTERM only *request* a stop here; the loop then stops the executor (no
 callback runs any more), destroys the node (which stops its own threads) and
 only then shuts the context down. Anything a callback raises while no stop was
 requested and the context is alive is a real error and propagates.
+
+Start-up (run_node) follows one rule set for every node: a Ctrl-C while the
+node is still being built is a clean stop, and a start-up error the node
+declares (bad parameter, missing file) is one line on stderr and one exit,
+never a traceback and never a crash loop under a respawning launch file.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -34,6 +42,8 @@ SPIN_SLICE_S = 0.1
 # A callback can fail a moment before a shutdown from elsewhere shows in context.ok().
 SHUTDOWN_GRACE_S = 0.5
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+NodeT = TypeVar("NodeT", bound=Node)
 
 
 class StopRequest:
@@ -91,3 +101,35 @@ def _shutting_down(node: Node) -> bool:
             return False
         time.sleep(0.01)
     return True
+
+
+def run_node(
+    name: str,
+    make_node: Callable[[], NodeT],
+    startup_errors: tuple[type[Exception], ...],
+    *,
+    args: list[str] | None = None,
+    startup_exit_code: int = 1,
+    failed: Callable[[NodeT], bool] | None = None,
+) -> None:
+    """A node's main(): init rclpy, build the node, spin it, exit with what happened.
+
+    Exit 0 on Ctrl-C or SIGTERM, also during start-up; `startup_exit_code` with the one-line
+    reason when make_node raises one of startup_errors; 1 when `failed(node)` says the node
+    latched a fault while running. Anything else make_node raises is a bug and keeps its traceback.
+    """
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return
+    except startup_errors as error:
+        if not rclpy.ok():  # a Ctrl-C shut the context down under the constructor: it caused the error
+            return
+        print(f"{name}: {error}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        sys.exit(startup_exit_code)
+    spin_until_shutdown(node)
+    if failed is not None and failed(node):
+        sys.exit(1)

@@ -20,7 +20,6 @@ then carry the simulation's real-time factor and the time it dropped.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 
@@ -32,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_description.realtime import set_thread_fifo
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 from solo12_description.ros_params import declare_param
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -381,30 +380,31 @@ class HardwareNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
-    rclpy.init(args=args)
+def _started_hardware_node() -> HardwareNode:
+    """Build and start the node (config, drivers, calibration); one that failed is destroyed."""
     node: HardwareNode | None = None
-    failure = ""
     try:
         node = HardwareNode()
         node.start()
-    except StartupError as error:
-        failure = str(error)
-    except KeyboardInterrupt:  # Ctrl-C during start-up (calibration): a clean stop
-        pass
-    except Exception as error:  # a bad parameter, the driver library: still one line, never a traceback
-        failure = f"unexpected {type(error).__name__} during start-up: {str(error).strip().splitlines()[0]}"
-    if node is None or node.loop is None or failure:  # start-up did not finish: nothing to spin
+        return node
+    except BaseException as error:  # Ctrl-C during calibration included: run_node makes it a clean stop
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
-        if failure:
-            print(f"hardware_node: {failure}", file=sys.stderr, flush=True)
-            sys.exit(1)
-        return
-    spin_until_shutdown(node)
-    if node.loop_error:
-        sys.exit(1)
+        if isinstance(error, StartupError) or not isinstance(error, Exception):
+            raise
+        # A bad parameter, the driver library: still one line, never a traceback.
+        first_line = (str(error).strip().splitlines() or [""])[0]
+        raise StartupError(f"unexpected {type(error).__name__} during start-up: {first_line}") from error
+
+
+def main(args: list[str] | None = None) -> None:
+    run_node(
+        "hardware_node",
+        _started_hardware_node,
+        (StartupError,),
+        args=args,
+        failed=lambda node: bool(node.loop_error),
+    )
 
 
 if __name__ == "__main__":

@@ -10,15 +10,13 @@ Every rejected message is logged with its reason (throttled per reason), every t
 
 from __future__ import annotations
 
-import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 from solo12_description.ros_params import declare_param
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -177,17 +175,7 @@ class PdBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = PdBridgeNode()
-    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
-        rclpy.try_shutdown()
-        return
-    except ValueError as error:  # bad parameters: say which, exit once (no crash loop)
-        print(f"pd_bridge: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    spin_until_shutdown(node)
+    run_node("pd_bridge", PdBridgeNode, (ValueError,), args=args, startup_exit_code=2)
 
 
 if __name__ == "__main__":

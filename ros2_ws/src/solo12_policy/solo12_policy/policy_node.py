@@ -30,7 +30,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
 from solo12_description.realtime import set_thread_fifo
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
@@ -294,19 +294,13 @@ def _ms(seconds: float) -> str:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = PolicyNode()
-    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
-        rclpy.try_shutdown()
-        return
-    except PolicyLoadError as exc:
-        rclpy.logging.get_logger("policy_node").fatal(str(exc))
-        rclpy.try_shutdown()
-        sys.exit(1)
-    spin_until_shutdown(node)
-    if node.loop.error is not None:
-        sys.exit(1)
+    run_node(
+        "policy_node",
+        PolicyNode,
+        (PolicyLoadError,),
+        args=args,
+        failed=lambda node: node.loop.error is not None,
+    )
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ puts the robot back at the course's start pose.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 
@@ -27,7 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 from solo12_description.ros_params import declare_param
 from solo12_pd_bridge.joint_command_codec import CommandError, decode
 from std_srvs.srv import Trigger
@@ -275,21 +274,14 @@ def _steps_per_period(rate_hz: float, name: str) -> int:
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
-        rclpy.try_shutdown()
-        return
-    except (ValueError, FileNotFoundError, RuntimeError) as error:  # bad parameter or course: exit once
-        if not rclpy.ok():  # a Ctrl-C shut the context down mid-constructor: that is the error
-            return
-        print(f"sim_node: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    spin_until_shutdown(node)
-    if node._physics_error is not None:
-        sys.exit(1)
+    run_node(
+        "sim_node",
+        SimNode,
+        (ValueError, FileNotFoundError, RuntimeError),  # bad parameter or course
+        args=args,
+        startup_exit_code=2,
+        failed=lambda node: node._physics_error is not None,
+    )
 
 
 if __name__ == "__main__":

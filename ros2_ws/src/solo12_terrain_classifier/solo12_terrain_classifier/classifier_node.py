@@ -18,17 +18,15 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import Image
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 from std_msgs.msg import String
 
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
@@ -155,17 +153,7 @@ class ClassifierNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = ClassifierNode()
-    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
-        rclpy.try_shutdown()
-        return
-    except (ValueError, FileNotFoundError) as error:
-        print(f"classifier_node: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(1)
-    spin_until_shutdown(node)
+    run_node("classifier_node", ClassifierNode, (ValueError, FileNotFoundError), args=args)
 
 
 if __name__ == "__main__":

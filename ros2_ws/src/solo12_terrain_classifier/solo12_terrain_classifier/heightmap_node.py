@@ -17,18 +17,16 @@ A course that does not load ends the node at start with the reason (exit 1).
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
-from solo12_description.ros_executor import spin_until_shutdown
+from solo12_description.ros_executor import run_node
 
 from solo12_terrain_classifier.courses import load_course
 from solo12_terrain_classifier.height_map_msg import HEIGHT_MAP_FRAME_ID, fill_height_map_image
@@ -161,17 +159,7 @@ class HeightMapNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = HeightMapNode()
-    except KeyboardInterrupt:  # Ctrl-C while still starting up: a clean stop
-        rclpy.try_shutdown()
-        return
-    except ValueError as error:
-        print(f"heightmap_node: {error}", file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(1)
-    spin_until_shutdown(node)
+    run_node("heightmap_node", HeightMapNode, (ValueError,), args=args)
 
 
 if __name__ == "__main__":
