@@ -79,8 +79,10 @@ def test_yaw_in_place(walking_stack):
         hold(s, (0.0, 0.0, 0.5), 0.05)
         turned += math.remainder(c.base.yaw_rad - last, math.tau)
         last = c.base.yaw_rad
+    drift_m = math.hypot(c.base.x_m - x0, c.base.y_m - y0)
+    print(f"yaw in place: turned {turned:.2f} rad of 3.0, drifted {drift_m:.2f} m")
     assert turned > 1.8, f"turned {turned:.2f} rad of 3.0"
-    assert math.hypot(c.base.x_m - x0, c.base.y_m - y0) < 0.6  # in place: drifts less than 0.6 m
+    assert drift_m < 0.6  # in place: drifts less than 0.6 m
     assert upright(s)
 
 

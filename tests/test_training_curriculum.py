@@ -62,3 +62,20 @@ def test_commands_in_table_v_ranges_small_ones_zeroed_heading_quantised():
     sampler.heading_target_rad[:2] = [0.4, 3.0]
     sampler.update_heading_yaw_rate(np.zeros(2000))
     np.testing.assert_allclose(sampler.commands[:2, 2], [0.2, 0.65], atol=1e-12)
+
+
+def test_turn_in_place_share_zeroes_the_planar_command_and_keeps_the_yaw_rate():
+    n = 4000
+    ranges = CommandRanges(turn_in_place_probability=1.0)
+    sampler = CommandSampler(n, ranges, np.random.default_rng(3))
+    sampler.resample(np.arange(n))
+    assert np.all(sampler.commands[:, :2] == 0.0)
+    assert np.mean(np.abs(sampler.commands[:, 2]) > 0.3) > 0.4  # yaw rates still drawn from Table V
+    # The default share (0.1) on top of the small commands zeroed (~4 % of Table V draws).
+    sampler = CommandSampler(n, CommandRanges(), np.random.default_rng(4))
+    sampler.resample(np.arange(n))
+    in_place = np.mean(np.all(sampler.commands[:, :2] == 0.0, axis=1))
+    assert 0.11 < in_place < 0.20
+    sampler = CommandSampler(n, CommandRanges(turn_in_place_probability=0.0), np.random.default_rng(4))
+    sampler.resample(np.arange(n))
+    assert np.mean(np.all(sampler.commands[:, :2] == 0.0, axis=1)) < 0.09

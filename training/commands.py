@@ -2,7 +2,9 @@
 
 In heading mode the yaw-rate command is a P law on the heading error (legged_gym), so the policy
 learns both to turn on command and to hold a heading; a share of envs gets a direct yaw-rate
-command instead. Small planar commands are zeroed so standing still is practised too.
+command instead. Small planar commands are zeroed, and a share of envs gets no planar command at
+all, so standing still and turning in place are practised too (uniform Table V draws alone zero the
+planar command of ~4 % of envs).
 """
 
 from dataclasses import dataclass
@@ -23,6 +25,7 @@ class CommandRanges:
     heading_mode_probability: float = 0.5
     heading_gain: float = 0.5  # yaw rate (rad/s) per rad of heading error
     zero_below_mps: float = 0.2  # planar commands with a smaller norm become 0
+    turn_in_place_probability: float = 0.1  # planar command 0, yaw command kept
     heading_quantum_rad: float = np.pi / 4  # trench/bridge headings snap to the corridors
 
 
@@ -49,6 +52,7 @@ class CommandSampler:
         vx = self.rng.uniform(*r.lin_vel_x_mps, n)
         vy = self.rng.uniform(*r.lin_vel_y_mps, n)
         small = np.hypot(vx, vy) < r.zero_below_mps
+        small |= self.rng.random(n) < r.turn_in_place_probability
         vx[small] = 0.0
         vy[small] = 0.0
         self.commands[env_ids, 0] = vx

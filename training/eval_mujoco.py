@@ -25,6 +25,9 @@ from training.tasks import get_task
 SETTLE_S = 1.0
 GROUNDS = {"plane": "flat", "hfield": "level_hfield"}  # -> EnvConfig.terrain
 HFIELD_COLLISION_MODEL = get_task("rough").env.collision_model  # as the terrain tasks
+# On the plane every bundle is scored against the robot's own meshes, whatever it trained on, so
+# figures stay comparable across bundles and sessions.
+PLANE_COLLISION_MODEL = "meshes"
 
 
 def evaluate(
@@ -48,11 +51,11 @@ def evaluate(
         obs_terms=tuple(terms),
         obs_noise=False,
         randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
-        commands=CommandRanges(heading_mode_probability=0.0),
+        commands=CommandRanges(heading_mode_probability=0.0, turn_in_place_probability=0.0),
         seed=seed,
         nthread=nthread,
         terrain=GROUNDS[ground],
-        collision_model=HFIELD_COLLISION_MODEL if ground == "hfield" else base.collision_model,
+        collision_model=HFIELD_COLLISION_MODEL if ground == "hfield" else PLANE_COLLISION_MODEL,
     )
     env = Solo12Env(cfg)
     steps = env.max_episode_length

@@ -27,15 +27,14 @@ class EnvConfig:
     nthread: int = 2
     obs_terms: tuple[str, ...] = BASELINE_TERMS
     terrain: str = "flat"  # terrain_curriculum.TERRAIN_KINDS: "flat", "level_hfield", "matrix" (10 x 20)
-    # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS): meshes
-    # against a heightfield cost ~20x a plane, so the terrain tasks collide with primitives.
-    # The flat task keeps the meshes although primitives halve its physics (walking policy,
-    # 1024 envs: 27 vs 57 ms per step, `make bench-train ARGS="--collision-model primitives"`):
-    # a flat policy trained on primitives walked in MuJoCo (450 iterations, 12.6 min: falls 0,
-    # lin 0.041, yaw 0.048) but turned 0.4 of 3 rad in the PyBullet stack's yaw-in-place test
-    # (0.5 rad/s for 6 s; in MuJoCo 0.5-2.0 rad, the shipped mesh-trained bundle 2.6 in both):
-    # a weaker in-place turn of that run, not a geometry mismatch, but not shipped.
-    collision_model: str = "meshes"
+    # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS). Every task trains
+    # on primitives, the shank capsule and foot sphere the PyBullet model of the nodes collides
+    # with: against a heightfield the meshes cost ~20x a plane, and on the plane they still double
+    # the physics (the mesh shanks brush the ground while walking; 1024 envs, the shipped flat
+    # actor: 39 vs 20 ms per step, `make bench-train ARGS="--collision-model meshes"`). The flat
+    # bundle trained on primitives walks on the meshes too (eval_mujoco scores every bundle on the
+    # plane against the meshes).
+    collision_model: str = "primitives"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
     penalty_curriculum: PenaltyCurriculum = PenaltyCurriculum()
@@ -137,7 +136,6 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
-        collision_model="primitives",
         penalty_curriculum=PenaltyCurriculum(start_iteration=100, ramp_iterations=1500),
     ),
     "adaptive": _task(
@@ -147,7 +145,6 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
-        collision_model="primitives",
         adaptive_rewards=True,
     ),
     "baseline": _task(
@@ -156,7 +153,6 @@ TASKS: dict[str, TaskConfig] = {
         "Ablation: terrain matrix, no height map, no adaptive rewards.",
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
-        collision_model="primitives",
     ),
     "heightmap": _task(
         "heightmap",
@@ -165,7 +161,6 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
-        collision_model="primitives",
     ),
 }
 
