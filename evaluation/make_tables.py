@@ -95,7 +95,9 @@ def cell(entry: dict | None, row: str) -> str:
     result = RowResult.from_json(data)
     text = f"{100 * result.success_rate:.0f}% ({result.successes}/{len(result.attempts)})"
     errors = result.outcome_counts()["error"]
-    return text + (f", {errors} stack errors" if errors else "")
+    if not errors:
+        return text
+    return text + (", 1 stack error" if errors == 1 else f", {errors} stack errors")
 
 
 def render_markdown(results: dict, provenance: list[str]) -> str:

@@ -37,6 +37,17 @@ def test_row_line_counts_outcomes_and_errors_are_failures():
     assert RowResult.from_json(row.to_json()).outcome_counts() == row.outcome_counts()
 
 
+def test_table_cell_counts_stack_errors_in_words():
+    def entry(outcomes):
+        return {"status": "ok", "rows": {"planar": _row("planar", outcomes).to_json()}}
+
+    assert make_tables.cell(entry(["success", "fell"]), "planar") == "50% (1/2)"
+    assert make_tables.cell(entry(["success", "error"]), "planar") == "50% (1/2), 1 stack error"
+    assert make_tables.cell(entry(["error", "error"]), "planar") == "0% (0/2), 2 stack errors"
+    assert make_tables.cell(entry(["success"]), "stairs") == "not run"
+    assert make_tables.cell(None, "planar") == "not run"
+
+
 def test_summary_line_reads_the_all_continuously_row():
     rows = [_row("planar", ["success"]), _row("all", ["success", "fell", "fell", "fell"])]
     assert summary_line("p", "mujoco", rows) == "policy=p sim=mujoco all_continuously_success=0.25"

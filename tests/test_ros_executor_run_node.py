@@ -1,0 +1,84 @@
+"""run_node: the start-up rules every node's main() shares, each in its own Python process."""
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from ros_harness import ros_env
+
+pytestmark = pytest.mark.ros
+
+PRELUDE = """
+import rclpy
+from rclpy.node import Node
+from solo12_description.ros_executor import run_node
+"""
+
+
+def _run(domain_id: int, body: str) -> subprocess.CompletedProcess:
+    code = PRELUDE + textwrap.dedent(body)
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=ros_env(domain_id)
+    )
+
+
+def test_declared_startup_error_is_one_line_and_the_nodes_exit_code(domain_id):
+    result = _run(
+        domain_id,
+        """
+        def make():
+            raise ValueError("parameter rate_hz=-1: must be > 0")
+        run_node("demo_node", make, (ValueError,), startup_exit_code=2)
+        """,
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == "demo_node: parameter rate_hz=-1: must be > 0"
+
+
+def test_undeclared_startup_error_keeps_its_traceback(domain_id):
+    result = _run(
+        domain_id,
+        """
+        def make():
+            raise KeyError("a bug")
+        run_node("demo_node", make, (ValueError,))
+        """,
+    )
+    assert result.returncode == 1 and "Traceback" in result.stderr and "KeyError" in result.stderr
+
+
+@pytest.mark.parametrize("how", ["keyboard_interrupt", "error_from_shut_down_context"])
+def test_ctrl_c_while_building_is_a_clean_stop(domain_id, how):
+    # What a Ctrl-C during a constructor looks like: KeyboardInterrupt, or rclpy's handler has
+    # shut the context down first and the constructor's next rcl call fails with an error.
+    raise_it = (
+        "raise KeyboardInterrupt"
+        if how == "keyboard_interrupt"
+        else "rclpy.shutdown(); raise RuntimeError('rcl: context invalid')"
+    )
+    result = _run(
+        domain_id,
+        f"""
+        def make():
+            {raise_it}
+        run_node("demo_node", make, (RuntimeError,), startup_exit_code=2)
+        """,
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == ""
+
+
+def test_latched_runtime_fault_exits_1(domain_id):
+    result = _run(
+        domain_id,
+        """
+        class Faulty(Node):
+            def __init__(self):
+                super().__init__("faulty")
+                self.error = "physics diverged"
+                self.create_timer(0.05, lambda: rclpy.try_shutdown(context=self.context))
+        run_node("faulty", Faulty, (), failed=lambda node: node.error is not None)
+        """,
+    )
+    assert result.returncode == 1, result.stderr
