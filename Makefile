@@ -15,10 +15,12 @@ ROS_RUN := ./scripts/with_ros.sh
 ARGS ?=
 TASK ?= flat
 POLICY ?= policies/solo12_flat
+# eval-terrain scores the rough bundle unless POLICY=... is given on the command line.
+TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policies/solo12_rough)
 SIM ?= mujoco
 
 .PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
-	eval eval-mujoco eval-classifier eval-table eval-table-vi eval-fig5 clean
+	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
 
@@ -49,6 +51,9 @@ train: setup
 
 eval-mujoco: setup
 	$(PY) -m training.eval_mujoco --policy $(POLICY) $(ARGS)
+
+eval-terrain: setup
+	$(PY) -m training.eval_terrain --policy $(TERRAIN_POLICY) $(ARGS)
 
 eval-classifier: setup
 	$(PY) -m solo12_terrain_classifier.evaluate $(ARGS)

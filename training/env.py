@@ -190,6 +190,16 @@ class Solo12Env(VecEnv):
         rew = torch.from_numpy(reward.astype(np.float32))
         return self._obs, rew, torch.from_numpy(done.astype(np.int64)), self.extras
 
+    def restart_on_tiles(self, levels: np.ndarray, cols: np.ndarray) -> None:
+        """Every env starts a new episode on matrix tile (levels[i], cols[i]) (evaluation)."""
+        if not self.curriculum.enabled:
+            raise ValueError(f"restart_on_tiles needs the terrain matrix, not terrain {self.cfg.terrain!r}")
+        self.curriculum.levels[:] = levels
+        self.curriculum.cols[:] = cols
+        self._reset_envs(np.arange(self.num_envs))
+        self.last_step = self.backend.step(self.q_target)
+        self._obs = self._observe()
+
     def close(self) -> None:
         self.backend.close()
 

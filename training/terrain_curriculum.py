@@ -75,9 +75,10 @@ class MatrixTerrain:
 
     is_flat = False
     has_plane = False
+    ROWS, COLS = 10, 20  # difficulty levels x terrain columns (paper)
 
     def __init__(self, seed: int) -> None:
-        self.matrix = terrain_gen.generate_terrain_matrix(rows=10, cols=20, seed=seed)
+        self.matrix = terrain_gen.generate_terrain_matrix(rows=self.ROWS, cols=self.COLS, seed=seed)
         self.rows, self.cols = self.matrix.rows, self.matrix.cols
         self.field = self.matrix.field
         self.sampler = HeightMapSampler(self.field)
@@ -162,12 +163,19 @@ class TerrainCurriculum:
         """Move finished envs up/down; returns the mean level of all envs (None on flat ground)."""
         if not self.enabled or len(env_ids) == 0:
             return None
-        walked = np.linalg.norm(base_xy_m - self.spawn_xy_m[env_ids], axis=1)
-        move_up = walked > self.tile_size_m / 2
-        commanded = np.linalg.norm(commands[:, :2], axis=1) * self.episode_length_s
-        move_down = (walked < 0.5 * commanded) & ~move_up
+        move_up, move_down = self.verdicts(self.spawn_xy_m[env_ids], base_xy_m, commands)
         levels = self.levels[env_ids] + move_up.astype(np.int64) - move_down.astype(np.int64)
         past_top = levels >= self.terrain.rows
         levels[past_top] = self.rng.integers(0, self.terrain.rows, int(past_top.sum()))
         self.levels[env_ids] = np.clip(levels, 0, self.terrain.rows - 1)
         return float(self.levels.mean())
+
+    def verdicts(
+        self, spawn_xy_m: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(move_up, move_down) of finished envs: walked over half a tile / under half the commanded way."""
+        walked = np.linalg.norm(base_xy_m - spawn_xy_m, axis=1)
+        move_up = walked > self.tile_size_m / 2
+        commanded = np.linalg.norm(commands[:, :2], axis=1) * self.episode_length_s
+        move_down = (walked < 0.5 * commanded) & ~move_up
+        return move_up, move_down

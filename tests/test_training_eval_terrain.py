@@ -1,0 +1,43 @@
+"""make eval-terrain: envs restarted on chosen matrix tiles, per-type falls and curriculum verdicts."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from training import eval_terrain
+from training.terrain_curriculum import MatrixTerrain
+
+ROUGH_BUNDLE = str(Path(__file__).resolve().parents[1] / "policies" / "solo12_rough")
+
+
+def test_every_tile_of_the_first_row_once_and_counts_that_add_up():
+    per_type = eval_terrain.evaluate(ROUGH_BUNDLE, max_row=0, reps=1, episode_s=1.0)
+    assert sum(c["episodes"] for c in per_type.values()) == MatrixTerrain.COLS
+    assert {"trench", "bridge", "stairs_up", "smooth_slope"} <= set(per_type)
+    for kind, c in per_type.items():
+        assert 0 <= c["falls"] <= c["episodes"], kind
+        assert c["moved_up"] + c["moved_down"] <= c["episodes"], kind
+        # 1 s episodes: nobody gets half a tile away from the spawn area.
+        assert c["moved_up"] == 0, kind
+
+
+def test_restart_on_tiles_spawns_in_each_tiles_centre_area():
+    import dataclasses
+
+    from training.env import Solo12Env
+    from training.tasks import get_task
+
+    env = Solo12Env(dataclasses.replace(get_task("rough").env, num_envs=3, nthread=1))
+    levels, cols = np.array([0, 4, 9]), np.array([3, 0, 19])
+    env.restart_on_tiles(levels, cols)
+    centres = env.terrain.matrix.tile_centers_xy[levels, cols]
+    assert np.all(np.abs(env.last_step.qpos[:, :2] - centres) <= 0.5 + 1e-6)  # 1 x 1 m spawn area
+    assert np.array_equal(env.curriculum.levels, levels) and np.array_equal(env.curriculum.cols, cols)
+    env.close()
+
+
+@pytest.mark.parametrize("kwargs", [{"max_row": 10}, {"max_row": -1}, {"reps": 0}])
+def test_out_of_range_requests_are_refused(kwargs):
+    with pytest.raises(ValueError):
+        eval_terrain.evaluate(ROUGH_BUNDLE, **kwargs)
