@@ -29,7 +29,7 @@ _SECTION = re.compile(r"<!-- section:(\w+) -->\n(.*?)<!-- end:\1 -->\n?", re.S)
 
 
 def git_commit() -> str:
-    """HEAD commit, with a note when tracked files differ from it."""
+    """HEAD commit, with a note when tracked files other than reports/ (the outputs) differ from it."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -40,7 +40,7 @@ def git_commit() -> str:
             check=True,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)reports"],
             cwd=REPO_ROOT,
             capture_output=True,
             text=True,
