@@ -34,6 +34,10 @@ def test_restart_on_tiles_spawns_in_each_tiles_centre_area():
     centres = env.terrain.matrix.tile_centers_xy[levels, cols]
     assert np.all(np.abs(env.last_step.qpos[:, :2] - centres) <= 0.5 + 1e-6)  # 1 x 1 m spawn area
     assert np.array_equal(env.curriculum.levels, levels) and np.array_equal(env.curriculum.cols, cols)
+    with pytest.raises(ValueError, match="one tile per env"):
+        env.restart_on_tiles(levels[:2], cols[:2])
+    with pytest.raises(ValueError, match="outside"):
+        env.restart_on_tiles(np.array([0, 4, 10]), cols)
     env.close()
 
 

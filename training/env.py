@@ -194,6 +194,12 @@ class Solo12Env(VecEnv):
         """Every env starts a new episode on matrix tile (levels[i], cols[i]) (evaluation)."""
         if not self.curriculum.enabled:
             raise ValueError(f"restart_on_tiles needs the terrain matrix, not terrain {self.cfg.terrain!r}")
+        levels, cols = np.asarray(levels), np.asarray(cols)
+        if levels.shape != (self.num_envs,) or cols.shape != (self.num_envs,):
+            raise ValueError(f"need one tile per env: {self.num_envs} levels and cols")
+        rows, columns = self.terrain.rows, self.terrain.cols
+        if not (np.all((levels >= 0) & (levels < rows)) and np.all((cols >= 0) & (cols < columns))):
+            raise ValueError(f"tiles outside the {rows} x {columns} matrix")
         self.curriculum.levels[:] = levels
         self.curriculum.cols[:] = cols
         self._reset_envs(np.arange(self.num_envs))
