@@ -76,9 +76,7 @@ class Solo12Env(VecEnv):
         self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
         self.last_step: StepResult | None = None
         self.extras: dict = {}
-        self._reset_envs(np.arange(n))
-        self.last_step = self.backend.step(self.q_target)
-        self._obs = self._observe()
+        self._start_all_episodes()
 
     # --- VecEnv -----------------------------------------------------------------------------------
 
@@ -202,14 +200,17 @@ class Solo12Env(VecEnv):
             raise ValueError(f"tiles outside the {rows} x {columns} matrix")
         self.curriculum.levels[:] = levels
         self.curriculum.cols[:] = cols
-        self._reset_envs(np.arange(self.num_envs))
-        self.last_step = self.backend.step(self.q_target)
-        self._obs = self._observe()
+        self._start_all_episodes()
 
     def close(self) -> None:
         self.backend.close()
 
     # --- internals --------------------------------------------------------------------------------
+
+    def _start_all_episodes(self) -> None:
+        self._reset_envs(np.arange(self.num_envs))
+        self.last_step = self.backend.step(self.q_target)
+        self._obs = self._observe()
 
     def _reset_envs(self, env_ids: np.ndarray) -> None:
         n = len(env_ids)

@@ -20,7 +20,7 @@ from solo12_policy.bundle import load_bundle
 from training.commands import CommandRanges
 from training.env import Solo12Env
 from training.randomisation import RandomisationConfig
-from training.tasks import get_task
+from training.tasks import EnvConfig, get_task
 
 SETTLE_S = 1.0
 GROUNDS = {"plane": "flat", "hfield": "level_hfield"}  # -> EnvConfig.terrain
@@ -28,6 +28,22 @@ HFIELD_COLLISION_MODEL = get_task("rough").env.collision_model  # as the terrain
 # On the plane every bundle is scored against the robot's own meshes, whatever it trained on, so
 # figures stay comparable across bundles and sessions.
 PLANE_COLLISION_MODEL = "meshes"
+
+
+def evaluation_config(
+    base: EnvConfig, term_names, seed: int, commands: CommandRanges, **overrides
+) -> EnvConfig:
+    """The training env as every evaluation runs it: the bundle's observation, no observation
+    noise, pushes or friction randomisation, no turn-in-place share in the commands."""
+    return dataclasses.replace(
+        base,
+        obs_terms=tuple(term_names),
+        obs_noise=False,
+        randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
+        commands=dataclasses.replace(commands, turn_in_place_probability=0.0),
+        seed=seed,
+        **overrides,
+    )
 
 
 def evaluate(
@@ -43,16 +59,13 @@ def evaluate(
         raise ValueError(f"ground {ground!r}: expected one of {sorted(GROUNDS)}")
     bundle = load_bundle(policy_dir)
     terms = bundle.term_names  # a height-map policy sees the flat map of the flat terrain
-    base = get_task("flat").env
-    cfg = dataclasses.replace(
-        base,
+    cfg = evaluation_config(
+        get_task("flat").env,
+        terms,
+        seed,
+        CommandRanges(heading_mode_probability=0.0),
         num_envs=episodes,
         episode_length_s=episode_s,
-        obs_terms=tuple(terms),
-        obs_noise=False,
-        randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
-        commands=CommandRanges(heading_mode_probability=0.0, turn_in_place_probability=0.0),
-        seed=seed,
         nthread=nthread,
         terrain=GROUNDS[ground],
         collision_model=HFIELD_COLLISION_MODEL if ground == "hfield" else PLANE_COLLISION_MODEL,

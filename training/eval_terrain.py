@@ -11,7 +11,6 @@ height map). Last line: `episodes=... falls=... moved_up=... moved_down=...`.
 """
 
 import argparse
-import dataclasses
 from collections import defaultdict
 
 import numpy as np
@@ -20,7 +19,7 @@ from solo12_policy.bundle import load_bundle
 
 from training.commands import CommandRanges
 from training.env import Solo12Env
-from training.randomisation import RandomisationConfig
+from training.eval_mujoco import evaluation_config
 from training.tasks import get_task
 from training.terrain_curriculum import MatrixTerrain
 
@@ -36,16 +35,14 @@ def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float 
     levels, columns = np.meshgrid(np.arange(max_row + 1), np.arange(cols), indexing="ij")
     levels = np.repeat(levels.ravel(), reps)
     columns = np.repeat(columns.ravel(), reps)
-    cfg = dataclasses.replace(
+    cfg = evaluation_config(
         get_task("rough").env,  # the terrain tasks' matrix, geometry and contacts
+        bundle.term_names,
+        seed,
+        CommandRanges(),
         terrain="matrix",
         num_envs=len(levels),
         episode_length_s=episode_s,
-        obs_terms=tuple(bundle.term_names),
-        obs_noise=False,
-        randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
-        commands=dataclasses.replace(CommandRanges(), turn_in_place_probability=0.0),
-        seed=seed,
     )
     env = Solo12Env(cfg)
     env.restart_on_tiles(levels, columns)
