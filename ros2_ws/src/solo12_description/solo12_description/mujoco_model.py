@@ -268,10 +268,25 @@ def build_spec(
 def use_heightfield_contacts(spec: mujoco.MjSpec, geom_name: str) -> None:
     """Contact settings for a heightfield ground geom (see HFIELD_SOLREF): no no-slip pass, and the
     geom's stiffer solref, friction and condim decide its contacts (priority over the robot's)."""
-    spec.option.noslip_iterations = 0
     geom = spec.geom(geom_name)
     if geom is None or geom.type != mujoco.mjtGeom.mjGEOM_HFIELD:
         raise ValueError(f"{geom_name!r} is not a heightfield geom of this spec")
+    use_ground_contacts(spec, [geom_name])
+
+
+def use_ground_contacts(spec: mujoco.MjSpec, geom_names: list[str]) -> None:
+    """The heightfield's contact settings for every ground geom named (the hfield itself and the
+    terrain's boxes standing in it), so a foot meets a stair tread as it meets the field."""
+    spec.option.noslip_iterations = 0
+    for name in geom_names:
+        geom = spec.geom(name)
+        if geom is None:
+            raise ValueError(f"no geom {name!r} in this spec")
+        set_ground_contact(geom)
+
+
+def set_ground_contact(geom) -> None:
+    """Ground contact parameters on one MjsGeom: priority over the robot's, HFIELD_SOLREF, friction."""
     geom.priority = 1
     geom.solref = list(HFIELD_SOLREF)
     geom.friction = list(FRICTION)
