@@ -44,12 +44,15 @@ def test_draws_are_seeded_balanced_and_finite():
 
 @pytest.mark.parametrize("name", ["trench", "bridge"])
 def test_corridor_maps_show_the_walls_or_the_drop(name):
-    # Base on the corridor floor / deck, yaw along it: the side stripes stand well above
-    # (trench, 0.8 m walls) or below (bridge, 2 m drop) the middle one.
-    drawn = draw_class_maps(CLASS_ID[name], 24, np.random.default_rng(11))
+    # Base on the corridor floor / deck, yaw along it: on the narrower rows (difficulty >= 0.6:
+    # trench floor <= 0.40 m, bridge top <= 0.53 m) the side stripes (|y| >= 0.2 m) stand well
+    # above (trench, 0.8 m walls) or below (bridge, 2 m drop) the middle one. On the wide easy
+    # rows a base off the axis can have a whole stripe on the floor or deck.
+    drawn = draw_class_maps(CLASS_ID[name], 60, np.random.default_rng(11))
     f = RuleClassifier().features(drawn.maps_m)
     key = "side_minus_middle_m" if name == "trench" else "middle_minus_side_m"
-    assert np.all(f[key] > 0.3)
+    narrow = drawn.difficulties >= 0.6
+    assert narrow.sum() >= 10 and np.all(f[key][narrow] > 0.3)
 
 
 def test_noise_is_uniform_within_the_amplitude_and_seeded():

@@ -60,7 +60,7 @@ def test_spawn_areas_are_level_and_inside_one_metre():
 
 def test_difficulty_rises_along_rows():
     low, high = tile_parameters(0.0), tile_parameters(0.9)
-    assert low.slope == 0.0 and high.slope == pytest.approx(0.36)
+    assert low.slope == 0.0 and high.slope == pytest.approx(0.675)  # paper's code: 0.75 d
     # Paper fork's 0.5 scale on upstream 0.05 + 0.18 d: 2.5 cm on row 0, 10.6 cm on row 9.
     assert low.step_height_m == pytest.approx(0.025) and high.step_height_m == pytest.approx(0.106)
     assert high.obstacle_height_m > low.obstacle_height_m
@@ -78,8 +78,8 @@ def test_difficulty_rises_along_rows():
     hill_top = [tile(r, slope)[80, 80] for r in range(10)]
     assert np.all(np.diff(stair_rise) > 0) and np.all(np.diff(hill_top) > 0)
     assert stair_rise[0] == pytest.approx(0.025, abs=1e-6) and stair_rise[9] == pytest.approx(0.106, abs=1e-6)
-    # A 0.36 slope climbs from the edge (4 m out) to the 3 m platform: 0.36 x 2.5 m = 0.9 m.
-    assert hill_top[9] == pytest.approx(0.9, abs=1e-5)
+    # A 0.675 slope climbs from the edge (4 m out) to the 3 m platform: 0.675 x 2.5 m = 1.69 m.
+    assert hill_top[9] == pytest.approx(1.6875, abs=1e-5)
 
 
 def lateral_width_m(heights: np.ndarray, labels: np.ndarray, radius_m: float) -> float:
@@ -97,10 +97,14 @@ def lateral_width_m(heights: np.ndarray, labels: np.ndarray, radius_m: float) ->
 
 @pytest.mark.parametrize(
     "type_name, widths_m, off_path_m",
-    [("trench", (0.36, 0.32), TRENCH_WALL_HEIGHT_M), ("bridge", (0.48, 0.41), -BRIDGE_DROP_M)],
+    [("trench", (0.60, 0.30), TRENCH_WALL_HEIGHT_M), ("bridge", (0.80, 0.40), -BRIDGE_DROP_M)],
 )
 def test_radial_corridor_widths_heights_and_labels(type_name, widths_m, off_path_m):
-    for difficulty, width in zip((0.0, 1.0), widths_m, strict=True):
+    # Row 0 (difficulty 0) is the widest, row 9 (0.9) the narrowest; widths shrink every row.
+    rows = [tile_parameters(d) for d in np.arange(10) / 10]
+    widths = [p.trench_width_m if type_name == "trench" else p.bridge_width_m for p in rows]
+    assert np.all(np.diff(widths) < -0.03)
+    for difficulty, width in zip((0.0, 0.9), widths_m, strict=True):
         heights, labels = make_tile(type_name, difficulty, np.random.default_rng(0))
         # Level vertices across the corridor: the width rounded to the 5 cm grid (+- one cell).
         assert abs(lateral_width_m(heights, labels, 2.5) - width) <= CELL_M + 1e-9

@@ -1,8 +1,10 @@
-"""Terrain curriculum (move up > half a tile, down < half the commanded distance) and commands."""
+"""Terrain curriculum (move up > half a tile, down < half the commanded distance), its saved state,
+spawns and commands (corridor commands on trench/bridge tiles)."""
 
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from training.commands import CommandRanges, CommandSampler
 from training.terrain_curriculum import TerrainCurriculum
@@ -24,39 +26,82 @@ def test_move_up_down_and_random_row_past_the_top():
     xy, _ = cur.spawn(ids)
     walked = np.array([[4.5, 0.0], [1.0, 0.0], [3.0, 0.0], [5.0, 0.0]])
     commands = np.array([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [0.2, 0.0, 0.0], [0.5, 0.0, 0.0]])
-    cur.update(ids, xy + walked, commands)
+    cur.update(ids, xy + walked, commands, elapsed_s=np.full(4, 20.0))
     # env 0 walked 4.5 m > 4 m: up; env 1 walked 1 m < 0.5 * 0.5 m/s * 20 s = 5 m: down;
     # env 2 walked 3 m, commanded 4 m -> half is 2 m: stays; env 3 past the top: a random row.
     assert cur.levels[:3].tolist() == [4, 2, 3]
     assert 0 <= cur.levels[3] < 10
 
 
-def test_spawn_in_the_tile_centre_area_with_45_degree_headings_on_narrow_tiles():
+def test_a_short_episode_is_judged_by_the_time_it_lasted():
+    cur = TerrainCurriculum(fake_matrix_terrain(), 2, np.random.default_rng(0), episode_length_s=20.0)
+    cur.levels[:] = [3, 3]
+    xy, _ = cur.spawn(np.arange(2))
+    commands = np.array([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    # Both walked 1 m. Over 3 s, 0.5 m/s asks for 1.5 m (half: 0.75 m): stays. Over the full 20 s
+    # (legged_gym's rule, whatever the episode lasted) it would have moved down.
+    cur.update(np.arange(2), xy + [1.0, 0.0], commands, elapsed_s=np.array([3.0, 20.0]))
+    assert cur.levels.tolist() == [3, 2]
+
+
+def test_envs_start_on_rows_0_to_5():
+    cur = TerrainCurriculum(fake_matrix_terrain(), 4000, np.random.default_rng(5), episode_length_s=20.0)
+    assert cur.levels.min() == 0 and cur.levels.max() == 5
+
+
+def test_state_dict_round_trip_and_refusals():
+    a = TerrainCurriculum(fake_matrix_terrain(), 16, np.random.default_rng(1), episode_length_s=20.0)
+    a.levels[:] = np.arange(16) % 10
+    b = TerrainCurriculum(fake_matrix_terrain(), 16, np.random.default_rng(2), episode_length_s=20.0)
+    b.load_state_dict(a.state_dict())
+    assert b.levels.tolist() == a.levels.tolist() and b.cols.tolist() == a.cols.tolist()
+    other = TerrainCurriculum(fake_matrix_terrain(), 8, np.random.default_rng(2), episode_length_s=20.0)
+    with pytest.raises(ValueError, match="16 envs; this run has 8"):
+        other.load_state_dict(a.state_dict())
+    bad = a.state_dict()
+    bad["levels"][0] = 12
+    with pytest.raises(ValueError, match="outside the 10 x 4 matrix"):
+        b.load_state_dict(bad)
+
+
+def test_mean_level_by_type():
     cur = TerrainCurriculum(fake_matrix_terrain(), 8, np.random.default_rng(1), episode_length_s=20.0)
-    ids = np.arange(8)
+    cur.levels[:] = [0, 1, 2, 3, 4, 5, 6, 7]  # cols 0 1 2 3 0 1 2 3
+    assert cur.mean_level_by_type() == {"smooth_slope": 2.0, "stairs_up": 3.0, "trench": 4.0, "bridge": 5.0}
+
+
+def test_spawn_in_the_tile_centre_area_and_at_the_hub_facing_a_corridor_on_narrow_tiles():
+    cur = TerrainCurriculum(fake_matrix_terrain(), 400, np.random.default_rng(1), episode_length_s=20.0)
+    ids = np.arange(400)
     xy, yaw = cur.spawn(ids)
     centres = cur.terrain.matrix.tile_centers_xy[cur.levels, cur.cols]
-    assert np.all(np.abs(xy - centres) <= 0.5)  # the 1 x 1 m spawn area
     narrow = cur.cols >= 2  # trench and bridge columns
+    assert np.array_equal(cur.on_narrow_tile(ids), narrow)
+    offset = np.abs(xy - centres)
+    assert np.all(offset <= 0.5) and offset[~narrow].max() > 0.4  # the 1 x 1 m spawn area
+    assert np.all(offset[narrow] <= 0.05)  # the paper code's +-0.05 m, at the hub
     quantum = np.pi / 4
     np.testing.assert_allclose(np.round(yaw[narrow] / quantum) * quantum, yaw[narrow], atol=1e-12)
-    assert np.array_equal(cur.quantise_heading(ids), narrow)
 
 
-def test_commands_in_table_v_ranges_small_ones_zeroed_heading_quantised():
+def test_commands_in_table_v_ranges_small_ones_zeroed_corridor_envs_walk_forward():
     ranges = CommandRanges()
     sampler = CommandSampler(2000, ranges, np.random.default_rng(2))
     ids = np.arange(2000)
-    sampler.resample(ids, quantise_heading=ids % 2 == 0)
+    corridor = np.where(ids % 2 == 0, (ids % 8) * np.pi / 4, np.nan)
+    sampler.resample(ids, corridor)
     c = sampler.commands
     assert (
         np.all(np.abs(c[:, 0]) <= 1.0) and np.all(np.abs(c[:, 1]) <= 0.8) and np.all(np.abs(c[:, 2]) <= 0.65)
     )
-    planar = np.hypot(c[:, 0], c[:, 1])
+    planar = np.hypot(c[1::2, 0], c[1::2, 1])
     assert np.all((planar == 0.0) | (planar >= 0.2))
     assert np.any(planar == 0.0)
-    even = sampler.heading_target_rad[::2]
-    np.testing.assert_allclose(np.round(even / (np.pi / 4)) * (np.pi / 4), even, atol=1e-12)
+    # Even envs: forward along their corridor, in heading mode on its heading.
+    assert np.all((c[::2, 0] >= 0.3) & (c[::2, 0] <= 0.8)) and np.all(c[::2, 1] == 0.0)
+    assert np.all(sampler.heading_mode[::2])
+    np.testing.assert_allclose(np.cos(sampler.heading_target_rad[::2]), np.cos(corridor[::2]), atol=1e-12)
+    np.testing.assert_allclose(np.sin(sampler.heading_target_rad[::2]), np.sin(corridor[::2]), atol=1e-12)
     # Heading mode: yaw rate = clip(0.5 * heading error, +-0.65).
     sampler.heading_mode[:] = True
     sampler.heading_target_rad[:2] = [0.4, 3.0]

@@ -71,7 +71,9 @@ def test_attitude_and_velocity_terms():
     assert T.cost_roll(s)[0] == pytest.approx(0.09)
     assert T.reward_roll_in_tunnel(s)[0] == pytest.approx(math.exp(-0.1))  # | |0.3| - 0.2 |
     assert T.reward_roll_in_tunnel(make_state(roll_rad=np.array([-0.2])))[0] == pytest.approx(1.0)
-    assert T.reward_roll_on_bridge(s)[0] == pytest.approx(0.09)
+    # Paper code's exp(-|roll - 0.2|): 0.3 rad -> exp(-0.1); rolling far over pays ever less.
+    assert T.reward_roll_on_bridge(s)[0] == pytest.approx(math.exp(-0.1))
+    assert T.reward_roll_on_bridge(make_state(roll_rad=np.array([1.2])))[0] == pytest.approx(math.exp(-1.0))
     assert T.cost_vel_z(s)[0] == pytest.approx(0.25)
     assert T.reward_lin_vel_x_in_tunnel_bridge(s)[0] == pytest.approx(0.25)
     assert T.cost_base_height(make_state(base_height_m=np.array([0.195])))[0] == pytest.approx(0.0004)

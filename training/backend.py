@@ -50,6 +50,8 @@ class PhysicsBackend(Protocol):
 
     def set_model_variant(self, env_ids: np.ndarray, variant_ids: np.ndarray) -> None: ...
 
+    def set_mocap_pos(self, env_ids: np.ndarray, positions_m: np.ndarray) -> None: ...
+
     def step(self, joint_targets_rad: np.ndarray) -> StepResult: ...
 
     def close(self) -> None: ...
@@ -68,12 +70,14 @@ def add_contact_sensors(spec: mujoco.MjSpec) -> None:
 
 
 def disable_self_collisions(model: mujoco.MjModel) -> None:
-    """Robot geoms collide with the world's geoms (floor, terrain) only, not with each other.
+    """Robot geoms collide with the world's geoms (floor, terrain, the terrain's mocap boxes) only,
+    not with each other.
 
     Measured under random actions: the leg-leg mesh pairs cost ~40 % of the step; walking
     policies hardly touch leg to leg, and thigh/base contacts with the ground stay detected.
     """
-    world = model.geom_bodyid == 0
+    body = model.geom_bodyid
+    world = (body == 0) | (model.body_mocapid[body] >= 0)
     model.geom_contype[:] = np.where(world, 0, 1)
     model.geom_conaffinity[:] = np.where(world, 1, 0)
 
@@ -105,7 +109,15 @@ class MujocoRolloutBackend:
         self.state = np.tile(home, (num_envs, 1))
         self._out_state = np.zeros((num_envs, decimation, self.nstate))
         self._out_sensor = np.zeros((num_envs, decimation, m.nsensordata))
-        self._ctrl = np.zeros((num_envs, decimation, m.nu))
+        # Controls: the joint targets, then (terrain kits, training/terrain_kits.py) the mocap
+        # body positions of each env, which rollout sets every physics step.
+        self.nu, self.nmocap = m.nu, m.nmocap
+        self._control_spec = mujoco.mjtState.mjSTATE_CTRL
+        if m.nmocap:
+            self._control_spec |= mujoco.mjtState.mjSTATE_MOCAP_POS
+        self._ctrl = np.zeros((num_envs, decimation, m.nu + 3 * m.nmocap))
+        mocap_bodies = np.argsort(np.where(m.body_mocapid >= 0, m.body_mocapid, m.nbody))[: m.nmocap]
+        self._ctrl[:, :, m.nu :] = m.body_pos[mocap_bodies].ravel()
         self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
         self._env_models = [models[0]] * num_envs
         s = mujoco_model.sensor_slices(m)
@@ -129,14 +141,23 @@ class MujocoRolloutBackend:
         self.variant_of_env[env_ids] = variant_ids
         self._env_models = [self.models[v] for v in self.variant_of_env]
 
+    def set_mocap_pos(self, env_ids: np.ndarray, positions_m: np.ndarray) -> None:
+        """(n, nmocap, 3) world positions of the mocap bodies in envs env_ids, from the next step on."""
+        positions = np.asarray(positions_m, dtype=np.float64)
+        if positions.shape != (len(env_ids), self.nmocap, 3):
+            expected = (len(env_ids), self.nmocap, 3)
+            raise ValueError(f"mocap positions of shape {positions.shape}: expected {expected}")
+        self._ctrl[env_ids, :, self.nu :] = positions.reshape(len(env_ids), 1, -1)
+
     def step(self, joint_targets_rad: np.ndarray) -> StepResult:
-        self._ctrl[:] = joint_targets_rad[:, None, :]
+        self._ctrl[:, :, : self.nu] = joint_targets_rad[:, None, :]
         # skip_checks: the Python-side checks over a 1000-model list cost ~40 % of the step.
         self._rollout.rollout(
             self._env_models,
             self._datas,
             self.state,
             self._ctrl,
+            control_spec=self._control_spec,
             nstep=self.decimation,
             skip_checks=True,
             state=self._out_state,

@@ -1,10 +1,15 @@
-"""Velocity commands per paper Table V, with heading mode and 45-degree headings on narrow terrain.
+"""Velocity commands per paper Table V, with heading mode, and corridor commands on narrow terrain.
 
 In heading mode the yaw-rate command is a P law on the heading error (legged_gym), so the policy
 learns both to turn on command and to hold a heading; a share of envs gets a direct yaw-rate
 command instead. Small planar commands are zeroed, and a share of envs gets no planar command at
 all, so standing still and turning in place are practised too (uniform Table V draws alone zero the
 planar command of ~4 % of envs).
+
+Envs on trench and bridge tiles face one of the eight radial corridors (their spawn yaw, quantised
+to 45 degrees) and are sent forward along it: heading mode on that heading, vx in
+corridor_vx_mps, no sideways command. With random Table V commands only ~11 % of them pointed
+within 10 degrees of the corridor, and almost none ever entered one.
 """
 
 from dataclasses import dataclass
@@ -26,7 +31,7 @@ class CommandRanges:
     heading_gain: float = 0.5  # yaw rate (rad/s) per rad of heading error
     zero_below_mps: float = 0.2  # planar commands with a smaller norm become 0
     turn_in_place_probability: float = 0.1  # planar command 0, yaw command kept
-    heading_quantum_rad: float = np.pi / 4  # trench/bridge headings snap to the corridors
+    corridor_vx_mps: tuple[float, float] = (0.3, 0.8)  # forward along a trench/bridge corridor
 
 
 def wrap_to_pi(angle_rad: np.ndarray) -> np.ndarray:
@@ -43,8 +48,9 @@ class CommandSampler:
         self.heading_target_rad = np.zeros(num_envs)
         self.heading_mode = np.zeros(num_envs, dtype=bool)
 
-    def resample(self, env_ids: np.ndarray, quantise_heading: np.ndarray | None = None) -> None:
-        """New commands for env_ids; quantise_heading (bool per env_id) snaps headings to 45 deg."""
+    def resample(self, env_ids: np.ndarray, corridor_heading_rad: np.ndarray | None = None) -> None:
+        """New commands for env_ids; corridor_heading_rad (per env_id, NaN where there is none):
+        those envs walk forward along that heading (see the module docstring)."""
         n = len(env_ids)
         if n == 0:
             return
@@ -55,15 +61,21 @@ class CommandSampler:
         small |= self.rng.random(n) < r.turn_in_place_probability
         vx[small] = 0.0
         vy[small] = 0.0
+        yaw_rate = self.rng.uniform(*r.yaw_rate_radps, n)
+        heading = self.rng.uniform(*r.heading_rad, n)
+        heading_mode = self.rng.random(n) < r.heading_mode_probability
+        if corridor_heading_rad is not None:
+            along = np.isfinite(corridor_heading_rad)
+            vx[along] = self.rng.uniform(*r.corridor_vx_mps, int(along.sum()))
+            vy[along] = 0.0
+            yaw_rate[along] = 0.0
+            heading[along] = wrap_to_pi(corridor_heading_rad[along])
+            heading_mode[along] = True
         self.commands[env_ids, 0] = vx
         self.commands[env_ids, 1] = vy
-        self.commands[env_ids, 2] = self.rng.uniform(*r.yaw_rate_radps, n)
-        heading = self.rng.uniform(*r.heading_rad, n)
-        if quantise_heading is not None:
-            snapped = np.round(heading / r.heading_quantum_rad) * r.heading_quantum_rad
-            heading = np.where(quantise_heading, wrap_to_pi(snapped), heading)
+        self.commands[env_ids, 2] = yaw_rate
         self.heading_target_rad[env_ids] = heading
-        self.heading_mode[env_ids] = self.rng.random(n) < r.heading_mode_probability
+        self.heading_mode[env_ids] = heading_mode
 
     def update_heading_yaw_rate(self, base_yaw_rad: np.ndarray) -> None:
         """Yaw-rate command of heading-mode envs from their heading error (every step)."""

@@ -7,13 +7,15 @@ heights from the shared sampler, terrain classes from the shared classifier. Ter
 contact, |roll| > 2 rad) are kept apart from time-outs (extras["time_outs"]) so PPO bootstraps.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from rsl_rl.env import VecEnv
 from solo12_description import constants as C
 from solo12_description import mujoco_model
 from solo12_policy import obs_spec
-from solo12_terrain_classifier.classes import CLASS_ID, TERRAIN_CLASSES
+from solo12_terrain_classifier.classes import CLASS_ID, CLASS_OF_TYPE, TERRAIN_CLASSES
 from tensordict import TensorDict
 
 from training.backend import (
@@ -30,8 +32,21 @@ from training.reward_terms import RewardState
 from training.rewards import RewardManager, load_scale_tables
 from training.tasks import EnvConfig
 from training.terrain_curriculum import TerrainCurriculum, make_terrain
+from training.terrain_diagnostics import EpisodeTracker, episode_values
 
 FOOT_CONTACT_FORCE_N = 1.0
+
+
+@dataclass(frozen=True)
+class FinishedEpisodes:
+    """Terrain episodes that ended in one step, before their envs were reset (for evaluators)."""
+
+    env_ids: np.ndarray
+    types: np.ndarray  # tile type names
+    moved_up: np.ndarray
+    moved_down: np.ndarray
+    fell: np.ndarray  # terminated (base contact, roll), not timed out
+    figures: dict[str, np.ndarray]  # terrain_diagnostics.EpisodeTracker.finish()
 
 
 class Solo12Env(VecEnv):
@@ -67,6 +82,8 @@ class Solo12Env(VecEnv):
         self.num_obs = obs_spec.obs_size(self.obs_terms)
         n = cfg.num_envs
         self._episode_step = np.zeros(n, dtype=np.int64)
+        # Steps since the reset: the runner's random first episode lengths shift _episode_step only.
+        self._lived_steps = np.zeros(n, dtype=np.int64)
         self.actions = np.zeros((n, C.NUM_JOINTS))
         self.q_target = np.tile(C.NOMINAL_JOINT_POS, (n, 1))
         self.last_q_target = self.q_target.copy()
@@ -74,6 +91,13 @@ class Solo12Env(VecEnv):
         self.last_foot_contact = np.zeros((n, 4), dtype=bool)
         self.feet_air_time_s = np.zeros((n, 4))
         self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
+        # Trench/bridge envs walk along the corridor they face (commands.py); NaN: free commands.
+        self.corridor_heading_rad = np.full(n, np.nan)
+        self.episodes = EpisodeTracker(n)
+        self.finished: FinishedEpisodes | None = None  # terrain episodes that ended in the last step
+        if self.curriculum.enabled:
+            column_types = self.terrain.matrix.tile_types[0]
+            self._own_class_of_column = np.array([CLASS_ID[CLASS_OF_TYPE[t]] for t in column_types])
         self.last_step: StepResult | None = None
         self.extras: dict = {}
         self._start_all_episodes()
@@ -109,6 +133,7 @@ class Solo12Env(VecEnv):
         res = self.backend.step(self.q_target)
         self.last_step = res
         self._episode_step += 1
+        self._lived_steps += 1
 
         rpy = quat_wxyz_to_rpy(res.qpos[:, 3:7])
         self.commands.update_heading_yaw_rate(rpy[:, 2])
@@ -150,9 +175,17 @@ class Solo12Env(VecEnv):
         )
         self.last_foot_contact = foot_contact
         heights = self._heights(res) if (self.uses_heights or self.cfg.adaptive_rewards) else None
-        if self.cfg.adaptive_rewards and heights is not None:
-            self.class_ids = self._classify(heights)
+        raw_class_ids = self.terrain.classify(heights) if heights is not None else None
+        if self.cfg.adaptive_rewards and raw_class_ids is not None:
+            self.class_ids = self._with_class_noise(raw_class_ids)
         reward, per_term = self.rewards.compute(state, self.class_ids)
+        if self.curriculum.enabled:
+            own_class = self._own_class_of_column[self.curriculum.cols]
+            own_label = None if raw_class_ids is None else raw_class_ids == own_class
+            on_own_ground = self.terrain.label_at(res.qpos[:, :2]) == own_class
+            all_ids = np.arange(self.num_envs)
+            radius = np.linalg.norm(res.qpos[:, :2] - self.curriculum.tile_centres(all_ids), axis=1)
+            self.episodes.observe(radius, on_own_ground, own_label)
 
         log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
         log["Metrics/terminated_frac"] = float(terminated.mean())
@@ -164,12 +197,10 @@ class Solo12Env(VecEnv):
         )
         log["Curriculum/penalty_factor"] = self.rewards.curriculum.factor(self.rewards.iteration)
         done_ids = np.nonzero(done)[0]
+        self.finished = None
         if len(done_ids):
-            levels = self.curriculum.update(
-                done_ids, res.qpos[done_ids, :2], self.commands.commands[done_ids]
-            )
-            if levels is not None:
-                log["Curriculum/terrain_level"] = levels
+            if self.curriculum.enabled:
+                log.update(self._finish_terrain_episodes(done_ids, res, terminated[done_ids]))
             self._reset_envs(done_ids)
 
         # Command resampling and pushes for envs still running.
@@ -187,6 +218,16 @@ class Solo12Env(VecEnv):
         self.extras = {"time_outs": torch.from_numpy(time_out & ~terminated), "log": log}
         rew = torch.from_numpy(reward.astype(np.float32))
         return self._obs, rew, torch.from_numpy(done.astype(np.int64)), self.extras
+
+    def state_dict(self) -> dict:
+        """What a checkpoint needs besides PPO's: the curriculum's tiles and the env's RNG."""
+        return {"curriculum": self.curriculum.state_dict(), "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore state_dict() (of a checkpoint) and start every env's episode on its tile."""
+        self.curriculum.load_state_dict(state["curriculum"])
+        self.rng.bit_generator.state = state["rng"]
+        self._start_all_episodes()
 
     def restart_on_tiles(self, levels: np.ndarray, cols: np.ndarray) -> None:
         """Every env starts a new episode on matrix tile (levels[i], cols[i]) (evaluation)."""
@@ -212,9 +253,32 @@ class Solo12Env(VecEnv):
         self.last_step = self.backend.step(self.q_target)
         self._obs = self._observe()
 
+    def _finish_terrain_episodes(self, done_ids: np.ndarray, res: StepResult, fell: np.ndarray) -> dict:
+        """Curriculum verdicts on finished episodes, moves up/down, and their per-type log values."""
+        cur = self.curriculum
+        elapsed_s = self._lived_steps[done_ids] * self.dt_s
+        base_xy = res.qpos[done_ids, :2]
+        commands = self.commands.commands[done_ids]
+        moved_up, moved_down = cur.verdicts(cur.spawn_xy_m[done_ids], base_xy, commands, elapsed_s)
+        types = cur.types_of(done_ids)
+        log = {"Curriculum/terrain_level": cur.update(done_ids, base_xy, commands, elapsed_s)}
+        for kind, level in cur.mean_level_by_type().items():
+            log[f"Terrain/{kind}/level"] = level
+        figures = self.episodes.finish(done_ids)
+        self.finished = FinishedEpisodes(done_ids, types, moved_up, moved_down, fell, figures)
+        values = episode_values(types, figures, moved_up, moved_down, fell)
+        log.update({key: torch.from_numpy(v) for key, v in values.items()})
+        return log
+
     def _reset_envs(self, env_ids: np.ndarray) -> None:
         n = len(env_ids)
         xy, yaw = self.curriculum.spawn(env_ids)
+        narrow = self.curriculum.on_narrow_tile(env_ids)
+        self.corridor_heading_rad[env_ids] = np.where(narrow, yaw, np.nan)
+        cur = self.curriculum
+        kit_positions = self.terrain.kit_positions(cur.levels[env_ids], cur.cols[env_ids])
+        if kit_positions is not None:
+            self.backend.set_mocap_pos(env_ids, kit_positions)
         qpos = np.zeros((n, 19))
         qpos[:, :2] = xy
         qpos[:, 2] = self.terrain.height_at(xy) + C.SPAWN_HEIGHT_M
@@ -227,6 +291,8 @@ class Solo12Env(VecEnv):
         if self.num_variants > 1:
             self.backend.set_model_variant(env_ids, self.rng.integers(0, self.num_variants, n))
         self._episode_step[env_ids] = 0
+        self._lived_steps[env_ids] = 0
+        self.episodes.reset(env_ids)
         self.actions[env_ids] = 0.0
         self.q_target[env_ids] = C.NOMINAL_JOINT_POS
         self.last_q_target[env_ids] = C.NOMINAL_JOINT_POS
@@ -242,15 +308,16 @@ class Solo12Env(VecEnv):
             self.last_step.base_gyro_radps[env_ids] = 0.0
 
     def _resample_commands(self, env_ids: np.ndarray) -> None:
-        self.commands.resample(env_ids, self.curriculum.quantise_heading(env_ids))
+        self.commands.resample(env_ids, self.corridor_heading_rad[env_ids])
 
     def _heights(self, res: StepResult, env_ids: np.ndarray | None = None) -> np.ndarray:
         qpos = res.qpos if env_ids is None else res.qpos[env_ids]
         yaw = quat_wxyz_to_rpy(qpos[:, 3:7])[:, 2]
         return self.terrain.sample_height_map(qpos[:, :2], yaw)
 
-    def _classify(self, heights: np.ndarray) -> np.ndarray:
-        ids = self.terrain.classify(heights)
+    def _with_class_noise(self, raw_class_ids: np.ndarray) -> np.ndarray:
+        """Paper Table III: a share of envs gets a random class instead of the classifier's."""
+        ids = raw_class_ids.copy()
         noisy = self.rng.random(len(ids)) < self.cfg.class_noise_probability
         ids[noisy] = self.rng.integers(0, len(TERRAIN_CLASSES), int(noisy.sum()))
         return ids

@@ -2,16 +2,19 @@
 
 Every env runs one episode (20 s) from a tile of the first difficulty rows (0..--max-row) of the
 10 x 20 terrain matrix the terrain tasks train on, --reps envs per tile, with the training
-commands (Table V, heading mode, 45-degree headings on trench/bridge tiles) but no turn-in-place
-share, no pushes, no friction randomisation and no observation noise. Per terrain type it counts
-falls (the training terminations: base contact, |roll| > 2) and the terrain curriculum's
-verdict on each episode: moved up (walked over half a tile) or down (under half the commanded
-way); here a fall always counts as moved down. A blind bundle runs too (its observation has no
-height map). Last line: `episodes=... falls=... moved_up=... moved_down=...`.
+commands (Table V, heading mode; on trench/bridge tiles forward along the corridor the robot
+faces) but no turn-in-place share, no pushes, no friction randomisation and no observation noise.
+Per terrain type it counts falls (the training terminations: base contact, |roll| > 2) and the
+terrain curriculum's verdict on each episode: moved up (walked over half a tile) or down (under
+half the commanded way); here a fall always counts as moved down. On trench and bridge tiles it
+counts the episodes that entered a corridor and that passed through it, and per type the share
+of steps on the tile's own kind of ground that the classifier labels so (label_rate): the
+figures the training logs under Terrain/<type>/ (training/terrain_diagnostics.py).
+A blind bundle runs too (its observation has no height map, so no label rates).
+Last line: `episodes=... falls=... moved_up=... moved_down=... trench_moved_up=... bridge_moved_up=...`.
 """
 
 import argparse
-from collections import defaultdict
 
 import numpy as np
 import torch
@@ -22,10 +25,12 @@ from training.env import Solo12Env
 from training.eval_mujoco import evaluation_config
 from training.tasks import get_task
 from training.terrain_curriculum import MatrixTerrain
+from training.terrain_diagnostics import TypeTally
 
 
 def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float = 20.0, seed: int = 0):
-    """Per terrain type: {"episodes", "falls", "moved_up", "moved_down"} counts."""
+    """Per terrain type: counts ("episodes", "falls", "moved_up", "moved_down"; "entered", "passed"
+    on trench/bridge) and label rates (terrain_diagnostics.TypeTally.rows)."""
     bundle = load_bundle(policy_dir)
     rows, cols = MatrixTerrain.ROWS, MatrixTerrain.COLS
     if not 0 <= max_row < rows:
@@ -46,41 +51,31 @@ def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float 
     )
     env = Solo12Env(cfg)
     env.restart_on_tiles(levels, columns)
-    types = env.terrain.matrix.tile_types[levels, columns]
 
     n = env.num_envs
     finished = np.zeros(n, dtype=bool)
-    fell = np.zeros(n, dtype=bool)
-    moved_up = np.zeros(n, dtype=bool)
-    moved_down = np.zeros(n, dtype=bool)
-    spawn_xy = env.curriculum.spawn_xy_m.copy()
+    tally = TypeTally()
     obs = env.get_observations()["policy"].numpy()
     for _ in range(env.max_episode_length):
-        xy_before = env.last_step.qpos[:, :2].copy()  # a finished env is reset inside step()
-        cmd_before = env.commands.commands.copy()
-        obs_td, _, dones, extras = env.step(torch.from_numpy(bundle.act(obs)))
-        done = dones.numpy().astype(bool) & ~finished
-        if done.any():
-            ids = np.nonzero(done)[0]
-            terminated = ~extras["time_outs"].numpy().astype(bool)[ids]
-            up, down = env.curriculum.verdicts(spawn_xy[ids], xy_before[ids], cmd_before[ids])
-            fell[ids] = terminated
-            moved_up[ids] = up & ~terminated
-            moved_down[ids] = down | terminated
-            finished |= done
+        obs_td, _, _, _ = env.step(torch.from_numpy(bundle.act(obs)))
+        done = env.finished
+        if done is not None:
+            first = ~finished[done.env_ids]  # each env's first episode only
+            ids = done.env_ids[first]
+            fell = done.fell[first]
+            tally.add(
+                done.types[first],
+                {key: value[first] for key, value in done.figures.items()},
+                done.moved_up[first] & ~fell,
+                done.moved_down[first] | fell,
+                fell,
+            )
+            finished[ids] = True
         if finished.all():
             break
         obs = obs_td["policy"].numpy()
     env.close()
-
-    per_type: dict[str, dict[str, int]] = defaultdict(lambda: defaultdict(int))
-    for i, kind in enumerate(types):
-        counts = per_type[str(kind)]
-        counts["episodes"] += 1
-        counts["falls"] += int(fell[i])
-        counts["moved_up"] += int(moved_up[i])
-        counts["moved_down"] += int(moved_down[i])
-    return {kind: dict(counts) for kind, counts in per_type.items()}
+    return tally.rows()
 
 
 def main() -> None:
@@ -93,18 +88,23 @@ def main() -> None:
     args = p.parse_args()
     per_type = evaluate(args.policy, args.max_row, args.reps, args.episode_s, args.seed)
     print(f"policy={args.policy} rows=0..{args.max_row} reps={args.reps} episode_s={args.episode_s:g}")
-    total = defaultdict(int)
-    for kind in sorted(per_type):
-        c = per_type[kind]
-        print(
+    for kind, c in per_type.items():
+        line = (
             f"  {kind:<18} episodes={c['episodes']:3d} falls={c['falls']:3d} "
             f"moved_up={c['moved_up']:3d} moved_down={c['moved_down']:3d}"
         )
-        for key, value in c.items():
-            total[key] += value
+        if "entered" in c:
+            line += f" entered={c['entered']:3d} passed={c['passed']:3d}"
+        line += f" label_rate={c['label_rate']:.2f}"
+        print(line)
+    keys = ("episodes", "falls", "moved_up", "moved_down")
+    total = {key: sum(c[key] for c in per_type.values()) for key in keys}
+    narrow = " ".join(
+        f"{kind}_moved_up={per_type[kind]['moved_up']}" for kind in ("trench", "bridge") if kind in per_type
+    )
     print(
         f"episodes={total['episodes']} falls={total['falls']} "
-        f"moved_up={total['moved_up']} moved_down={total['moved_down']}"
+        f"moved_up={total['moved_up']} moved_down={total['moved_down']} {narrow}"
     )
 
 

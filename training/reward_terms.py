@@ -17,6 +17,7 @@ TRACKING_SIGMA = 0.25  # (m/s)^2 and (rad/s)^2, legged_gym tracking_sigma
 FOOT_HEIGHT_TARGET_M = 0.08
 BASE_HEIGHT_TARGET_M = C.NOMINAL_BASE_HEIGHT_M
 TRENCH_ROLL_TARGET_RAD = 0.2
+BRIDGE_ROLL_TARGET_RAD = 0.2  # paper's code: one sign, as written there
 # Friction model of the SOLO12 drivetrain used by the paper's power-loss term.
 COULOMB_FRICTION_NM = 0.0477
 VISCOUS_FRICTION_NM_S = 0.000135
@@ -90,8 +91,9 @@ def reward_roll_in_tunnel(s: RewardState) -> np.ndarray:
 
 
 def reward_roll_on_bridge(s: RewardState) -> np.ndarray:
-    """The paper code's roll^2 on bridges (scale +0.3): tolerates the body sway a narrow path needs."""
-    return np.square(s.roll_rad)
+    """The paper code's active bridge term, exp(-|roll - 0.2|) (scale +0.3): a slight lean on a
+    narrow path. Its older roll^2 (commented out there) paid the robot for rolling off the edge."""
+    return np.exp(-np.abs(s.roll_rad - BRIDGE_ROLL_TARGET_RAD))
 
 
 def cost_vel_z(s: RewardState) -> np.ndarray:

@@ -1,9 +1,13 @@
 """Terrain of the env (flat plane or the shared 10 x 20 matrix) and the move-up/move-down curriculum.
 
 Curriculum (legged_gym, paper): at each episode end an env moves up a row when it walked more than
-half a tile, down when it walked less than half its commanded distance; past the top row it gets
-a random row. Envs spawn in the 1 x 1 m area at their tile's centre; on trench and bridge tiles the
-heading is quantised to 45 degrees so it points along one of the eight radial corridors.
+half a tile, down when it walked less than half the distance its command asked for in the time the
+episode lasted (legged_gym takes the full episode length, which sends every env whose first
+episode the runner shortens at random down a row); past the top row it gets a random row. Envs
+start on rows 0-5 (paper's code) and spawn in the 1 x 1 m area at their tile's centre; on trench
+and bridge tiles they spawn at the hub (+-0.05 m, paper's code) facing one of the eight radial
+corridors (heading quantised to 45 degrees). The rows and columns of all envs are the
+curriculum's state: `state_dict()` goes into every checkpoint so a resumed run goes on where it was.
 """
 
 import numpy as np
@@ -14,8 +18,11 @@ from solo12_terrain_classifier.classes import CLASS_ID
 from solo12_terrain_classifier.classifier import make_classifier
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 
+from training.terrain_kits import TerrainKits
+
 NARROW_TYPES = ("trench", "bridge")
-MAX_INIT_LEVEL = 2
+MAX_INIT_LEVEL = 5  # paper's code: envs start on rows 0-5
+NARROW_SPAWN_HALF_M = 0.05  # paper's code: spawn +-0.05 m around the tile centre (the hub)
 TERRAIN_GEOM = "terrain"
 # A robot that walks off the heightfield falls without end (no base contact ever ends the
 # episode) while its foot-clearance cost grows with the fall: measured, one such env drove the
@@ -44,6 +51,10 @@ class FlatTerrain:
     def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
         return np.zeros((len(base_xy_m), HEIGHT_MAP_SIZE), dtype=np.float32)
 
+    def kit_positions(self, levels: np.ndarray, cols: np.ndarray) -> np.ndarray | None:
+        """Mocap positions of the terrain's box kits for envs on these tiles (None: no kits)."""
+        return None
+
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
         return np.full(len(height_maps_m), CLASS_ID["flat"], dtype=np.int64)
 
@@ -71,7 +82,7 @@ class LevelHeightfieldTerrain(FlatTerrain):
 
 
 class MatrixTerrain:
-    """The shared generator's terrain matrix as a MuJoCo heightfield, sampler and classifier."""
+    """The shared generator's terrain matrix: MuJoCo heightfield and box kits, sampler, classifier."""
 
     is_flat = False
     has_plane = False
@@ -83,15 +94,24 @@ class MatrixTerrain:
         self.field = self.matrix.field
         self.sampler = HeightMapSampler(self.field)
         self.classifier = make_classifier("rule")
+        self.kits = TerrainKits(self.matrix.tile_types, self.matrix.tile_boxes)
 
     def attach_to_spec(self, spec) -> None:
         from solo12_terrain_classifier import engines  # imported late: only the rough tasks need it
 
-        engines.add_heightfield_to_mjspec(spec, self.field, name=TERRAIN_GEOM)
+        engines.add_heightfield_to_mjspec(spec, self.matrix.physics_field, name=TERRAIN_GEOM)
         mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
+        self.kits.add_to_spec(spec)
+
+    def kit_positions(self, levels: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        return self.kits.positions_for(levels, cols)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
         return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
+
+    def label_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """The generator's class id of the ground at each point (nearest vertex)."""
+        return np.asarray(self.field.label_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.int64)
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
         """Bases within OFF_FIELD_MARGIN_M of the heightfield's edge (past it there is no ground)."""
@@ -133,15 +153,24 @@ class TerrainCurriculum:
             self.levels = rng.integers(0, min(MAX_INIT_LEVEL, terrain.rows - 1) + 1, num_envs)
             self.cols = np.arange(num_envs) % terrain.cols
             self.tile_size_m = terrain.matrix.tile_size_m
-            self.narrow = np.isin(terrain.matrix.tile_types[0], NARROW_TYPES)  # per column
+            self.column_types = terrain.matrix.tile_types[0]
+            self.narrow = np.isin(self.column_types, NARROW_TYPES)  # per column
         else:
             self.levels = np.zeros(num_envs, dtype=np.int64)
             self.cols = np.zeros(num_envs, dtype=np.int64)
 
-    def quantise_heading(self, env_ids: np.ndarray) -> np.ndarray:
+    def on_narrow_tile(self, env_ids: np.ndarray) -> np.ndarray:
+        """True for envs on trench/bridge tiles (they face and are sent along a corridor)."""
         if not self.enabled:
             return np.zeros(len(env_ids), dtype=bool)
         return self.narrow[self.cols[env_ids]]
+
+    def types_of(self, env_ids: np.ndarray) -> np.ndarray:
+        """Terrain type name of each env's tile."""
+        return self.column_types[self.cols[env_ids]]
+
+    def tile_centres(self, env_ids: np.ndarray) -> np.ndarray:
+        return self.terrain.matrix.tile_centers_xy[self.levels[env_ids], self.cols[env_ids]]
 
     def spawn(self, env_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 2) spawn points and (n,) yaws for env_ids."""
@@ -150,20 +179,21 @@ class TerrainCurriculum:
         if not self.enabled:
             self.spawn_xy_m[env_ids] = 0.0
             return np.zeros((n, 2)), yaw
-        centres = self.terrain.matrix.tile_centers_xy[self.levels[env_ids], self.cols[env_ids]]
-        half = terrain_gen.SPAWN_SIZE_M / 2
-        xy = centres + self.rng.uniform(-half, half, (n, 2))
+        narrow = self.on_narrow_tile(env_ids)
+        half = np.where(narrow, NARROW_SPAWN_HALF_M, terrain_gen.SPAWN_SIZE_M / 2)[:, None]
+        xy = self.tile_centres(env_ids) + self.rng.uniform(-1.0, 1.0, (n, 2)) * half
         quantum = np.pi / 4
-        narrow = self.quantise_heading(env_ids)
         yaw = np.where(narrow, np.round(yaw / quantum) * quantum, yaw)
         self.spawn_xy_m[env_ids] = xy
         return xy, yaw
 
-    def update(self, env_ids: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray) -> float | None:
+    def update(
+        self, env_ids: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray, elapsed_s: np.ndarray
+    ) -> float | None:
         """Move finished envs up/down; returns the mean level of all envs (None on flat ground)."""
         if not self.enabled or len(env_ids) == 0:
             return None
-        move_up, move_down = self.verdicts(self.spawn_xy_m[env_ids], base_xy_m, commands)
+        move_up, move_down = self.verdicts(self.spawn_xy_m[env_ids], base_xy_m, commands, elapsed_s)
         levels = self.levels[env_ids] + move_up.astype(np.int64) - move_down.astype(np.int64)
         past_top = levels >= self.terrain.rows
         levels[past_top] = self.rng.integers(0, self.terrain.rows, int(past_top.sum()))
@@ -171,11 +201,39 @@ class TerrainCurriculum:
         return float(self.levels.mean())
 
     def verdicts(
-        self, spawn_xy_m: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray
+        self, spawn_xy_m: np.ndarray, base_xy_m: np.ndarray, commands: np.ndarray, elapsed_s: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(move_up, move_down) of finished envs: walked over half a tile / under half the commanded way."""
+        """(move_up, move_down) of finished envs: walked over half a tile / under half the way the
+        command asked for in elapsed_s (s, per env)."""
         walked = np.linalg.norm(base_xy_m - spawn_xy_m, axis=1)
         move_up = walked > self.tile_size_m / 2
-        commanded = np.linalg.norm(commands[:, :2], axis=1) * self.episode_length_s
+        commanded = np.linalg.norm(commands[:, :2], axis=1) * np.asarray(elapsed_s, dtype=np.float64)
         move_down = (walked < 0.5 * commanded) & ~move_up
         return move_up, move_down
+
+    def mean_level_by_type(self) -> dict[str, float]:
+        """Mean row of the envs on each terrain type (curriculum progress per type)."""
+        if not self.enabled:
+            return {}
+        types = self.column_types[self.cols]
+        return {str(t): float(self.levels[types == t].mean()) for t in dict.fromkeys(self.column_types)}
+
+    def state_dict(self) -> dict:
+        """Everything a resumed run needs to go on with the same tiles (plain lists: JSON-able)."""
+        return {"levels": self.levels.tolist(), "cols": self.cols.tolist()}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore state_dict(); refuses one for another number of envs or another matrix."""
+        levels = np.asarray(state["levels"], dtype=np.int64)
+        cols = np.asarray(state["cols"], dtype=np.int64)
+        if levels.shape != self.levels.shape or cols.shape != self.cols.shape:
+            raise ValueError(
+                f"curriculum state for {levels.size} envs; this run has {self.levels.size}"
+                " (--envs must agree)"
+            )
+        rows, columns = self.terrain.rows, self.terrain.cols
+        outside = (levels < 0) | (levels >= rows) | (cols < 0) | (cols >= columns)
+        if self.enabled and np.any(outside):
+            raise ValueError(f"curriculum state has tiles outside the {rows} x {columns} matrix")
+        self.levels[:] = levels
+        self.cols[:] = cols

@@ -89,6 +89,31 @@ def install_progress_hooks(runner: OnPolicyRunner, env: Solo12Env, bar: tqdm) ->
     runner.logger.log = log
 
 
+def install_checkpoint_state(runner: OnPolicyRunner, env: Solo12Env) -> None:
+    """Every checkpoint the runner writes also holds the env's state (curriculum tiles, RNGs)."""
+    original_save = runner.save
+
+    def save(path: str, infos: dict | None = None) -> None:
+        infos = dict(infos or {})
+        infos["env_state"] = env.state_dict()
+        infos["torch_rng_state"] = torch.get_rng_state()
+        original_save(path, infos)
+
+    runner.save = save
+
+
+def resume_from(runner: OnPolicyRunner, env: Solo12Env, checkpoint: str) -> None:
+    """PPO state from the checkpoint, and the env's curriculum and RNGs where it has them."""
+    infos = runner.load(checkpoint) or {}
+    if "env_state" in infos:
+        env.load_state_dict(infos["env_state"])
+        torch.set_rng_state(infos["torch_rng_state"])
+    else:
+        print(f"{checkpoint}: no curriculum state (written before it was saved); envs start on rows 0-5")
+    env.set_iteration(runner.current_learning_iteration + 1)
+    runner.current_learning_iteration += 1
+
+
 def train(
     task_name: str,
     iterations: int | None = None,
@@ -125,16 +150,17 @@ def train(
         runner = make_runner(task, env, log_dir, save_interval)
     if resume and init_from:
         raise ValueError("--resume continues a run of this task; --init-from starts a new one: pick one")
+    install_checkpoint_state(runner, env)
     if init_from:
         warm_start(runner, init_from)
     if resume:
-        runner.load(resume)
-        env.set_iteration(runner.current_learning_iteration + 1)
-        runner.current_learning_iteration += 1
+        resume_from(runner, env, resume)
     start_it = runner.current_learning_iteration
     with tqdm(total=iterations, desc=f"train {task.name}", disable=quiet, mininterval=2.0) as bar:
         install_progress_hooks(runner, env, bar)
-        runner.learn(iterations, init_at_random_ep_len=not resume)
+        # Random first episode lengths on a resume too: every env starts anew there, and the
+        # curriculum judges an episode by the time it lasted (Solo12Env._lived_steps).
+        runner.learn(iterations, init_at_random_ep_len=True)
     done_iterations = start_it + iterations  # completed learning iterations, resumed ones included
     out_dir = out_dir or (REPO_ROOT / "policies" / f"solo12_{task.name}")
     info = {
