@@ -11,9 +11,11 @@ paper's evaluation measures the policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
 as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
-once every attempt's outcome is final (success, fall, off course, stuck) or the time limit has passed.
-A diverged simulation (NaN state) counts as a fall; that env is put back at its start so the
-batch goes on.
+once every attempt's outcome is final (success, fall, base contact, off course, stuck) or the
+time limit has passed. Base contact is the training's termination signal, the contact sensor on
+base_link (training.backend StepResult.base_contact: any physics step of the policy step): the
+base touching the ground, a wall, a riser or a box. A diverged simulation (NaN state) counts as
+a fall; that env is put back at its start so the batch goes on.
 """
 
 from __future__ import annotations
@@ -92,12 +94,13 @@ class _Recorder:
         self.pitch = np.zeros((max_steps + 1, n))
         self.fall = np.zeros((max_steps + 1, n), dtype=bool)
         self.left = np.zeros((max_steps + 1, n), dtype=bool)
+        self.contact = np.zeros((max_steps + 1, n), dtype=bool)
         self.count = 0
 
-    def add(self, t_s, xy, height, roll, pitch, fall, left) -> None:
+    def add(self, t_s, xy, height, roll, pitch, fall, left, contact) -> None:
         k = self.count
         self.t[k], self.xy[k], self.height[k], self.roll[k], self.pitch[k] = t_s, xy, height, roll, pitch
-        self.fall[k], self.left[k] = fall, left
+        self.fall[k], self.left[k], self.contact[k] = fall, left, contact
         self.count += 1
 
     def trajectory(self, i: int) -> Trajectory:
@@ -110,6 +113,7 @@ class _Recorder:
             self.pitch[:k, i].copy(),
             external_fall=np.maximum.accumulate(self.fall[:k, i]),  # once fallen, fallen
             left_course=self.left[:k, i].copy(),
+            base_contact=self.contact[:k, i].copy(),
         )
 
 
@@ -146,7 +150,8 @@ def run_row_mujoco(
             height = res.qpos[:, 2] - course.field.height_at(xy[:, 0], xy[:, 1])
             fall = diverged | dropped_off_course(course, res.qpos[:, :3])
             left = left_course(course, res.qpos[:, :3])
-            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall, left)
+            contact = res.base_contact & ~diverged  # a restarted env's sensor is from before the restart
+            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall, left, contact)
             if step % DECIDE_EVERY_STEPS == 0 and step > 0:
                 for i in range(n):
                     if decided[i] is None:

@@ -2,8 +2,9 @@
 
 The five nodes (sim_node on the row's course, heightmap_node, classifier_node, policy_node with
 the bundle, pd_bridge_node) run as processes from the colcon install through
-solo12_sim.stack_session; this process is only the operator: it subscribes odom, publishes
-cmd_vel and calls the bridge and sim services (solo12_sim.stack_client).
+solo12_sim.stack_session; this process is only the operator: it subscribes odom (and sim_node's
+sim/base_contact), publishes cmd_vel and calls the bridge and sim services
+(solo12_sim.stack_client).
 
 One stack per row. Before each attempt: pd_bridge/damp, sim/reset (the robot back at the
 course's start pose), pd_bridge/stand_up from there (retried when a watchdog aborts it on a
@@ -12,10 +13,14 @@ bridge reports `walking`. sim/reset always restores the course's own start pose,
 attempts vary the command only (protocol.plan_attempts(vary_start=False)); with
 restart_per_attempt (table_iv --restart-per-attempt) every attempt gets a fresh stack on a
 copy of the course that starts at the attempt's start pose, so start poses vary as in MuJoCo.
-The robot is sampled from odom at 50 Hz. The bridge going to `damping` for a tilt beyond
-its limit is a fall; for a watchdog (stale joint states, IMU or targets: the stack, not the
-policy, failed) the attempt is reported as an error with the bridge's reason. A node that
-dies ends the row: the attempts not run are reported as errors, never as numbers.
+The robot is sampled from odom at 50 Hz. Base contact comes from sim_node's sim/base_contact
+(std_msgs/Bool, published on every change): a sample has base contact when the base touches
+something then or touched it at any moment since the previous sample, so the scorer's
+base_contact (the base against a wall, a riser, the ground) sees even a short touch. The
+bridge going to `damping` for a tilt beyond its limit is a fall; for a watchdog (stale joint
+states, IMU or targets: the stack, not the policy, failed) the attempt is reported as an error
+with the bridge's reason. A node that dies ends the row: the attempts not run are reported as
+errors, never as numbers.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from __future__ import annotations
 import math
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -51,9 +57,18 @@ class AttemptSamples:
         self.pitch: list[float] = []
         self.fall: list[bool] = []
         self.left: list[bool] = []
+        self.contact: list[bool] = []
 
     def add(
-        self, t_s: float, xyz, height_m: float, roll: float, pitch: float, fall: bool, left: bool
+        self,
+        t_s: float,
+        xyz,
+        height_m: float,
+        roll: float,
+        pitch: float,
+        fall: bool,
+        left: bool,
+        contact: bool = False,
     ) -> None:
         self.t.append(t_s)
         self.xyz.append(tuple(xyz))
@@ -62,6 +77,7 @@ class AttemptSamples:
         self.pitch.append(pitch)
         self.fall.append(bool(fall or (self.fall[-1] if self.fall else False)))  # once fallen, fallen
         self.left.append(bool(left))
+        self.contact.append(bool(contact))
 
     def __len__(self) -> int:
         return len(self.t)
@@ -76,6 +92,7 @@ class AttemptSamples:
             np.asarray(self.pitch),
             external_fall=np.asarray(self.fall, dtype=bool),
             left_course=np.asarray(self.left, dtype=bool),
+            base_contact=np.asarray(self.contact, dtype=bool),
         )
 
 
@@ -143,13 +160,21 @@ def _prepare_attempt(session) -> None:
     session.stand_up_and_walk(standing_timeout_s=STANDING_TIMEOUT_S, attempts=STAND_UP_TRIES)
 
 
-def drive_attempt(session, course: Course, plan: AttemptPlan) -> AttemptRecord:
-    """One attempt on a running stack, from its preparation to its final outcome."""
+def drive_attempt(
+    session, course: Course, plan: AttemptPlan, max_time_s: float | None = None
+) -> AttemptRecord:
+    """One attempt on a running stack, from its preparation to its final outcome.
+
+    max_time_s caps the course's time limit (smoke runs), as in the MuJoCo runner.
+    """
     client = session.require_client()
     _prepare_attempt(session)
     goal = goal_of(course)
+    if max_time_s is not None:
+        goal = replace(goal, time_limit_s=min(goal.time_limit_s, max_time_s))
     samples = AttemptSamples()
     faults_before = len(_damping_lines(session))
+    contact_onsets = client.base_contact_onsets
     start = time.monotonic()
     next_sample = start
     next_decide = start + DECIDE_PERIOD_S
@@ -173,7 +198,10 @@ def drive_attempt(session, course: Course, plan: AttemptPlan) -> AttemptRecord:
                 pose = np.array(xyz)
                 fall = damped or bool(dropped_off_course(course, pose)[0])
                 left = bool(left_course(course, pose)[0])
-                samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall, left)
+                # Touching now, or a touch began (and maybe ended) since the last sample.
+                contact = client.base_contact or client.base_contact_onsets > contact_onsets
+                contact_onsets = client.base_contact_onsets
+                samples.add(t, xyz, b.z_m - ground, b.roll_rad, b.pitch_rad, fall, left, contact)
             next_sample += SAMPLE_PERIOD_S
         if now >= next_decide and len(samples) >= 2:
             result = score_if_decided(samples.trajectory(), goal)
@@ -225,12 +253,14 @@ def run_row_pybullet(
     progress=print,
     node_params: dict[str, dict[str, object]] | None = None,
     restart_per_attempt: bool = False,
+    max_time_s: float | None = None,
 ) -> RowResult:
     """All attempts of one row; node logs go to log_dir (a temp dir by default).
 
     One stack for the row (sim/reset between attempts: the course's own start pose), or with
     restart_per_attempt a fresh stack per attempt on a copy of the course that starts at the
-    plan's start pose. node_params: extra node parameters by executable.
+    plan's start pose. node_params: extra node parameters by executable. max_time_s caps the
+    course's time limit (smoke runs).
     """
     started = time.monotonic()
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"solo12_eval_{row}_"))
@@ -245,18 +275,27 @@ def run_row_pybullet(
                 continue
             attempt_logs = log_dir / f"attempt{plan.index}"
             result.attempts += _attempts_on_one_stack(
-                policy_dir, variant, course, [plan], row, attempt_logs, domain_id, params, progress
+                policy_dir,
+                variant,
+                course,
+                [plan],
+                row,
+                attempt_logs,
+                domain_id,
+                params,
+                progress,
+                max_time_s,
             )
     else:
         result.attempts += _attempts_on_one_stack(
-            policy_dir, course.path, course, plans, row, log_dir, domain_id, params, progress
+            policy_dir, course.path, course, plans, row, log_dir, domain_id, params, progress, max_time_s
         )
     result.wall_s = time.monotonic() - started
     return result
 
 
 def _attempts_on_one_stack(
-    policy_dir, course_file, course, plans, row, log_dir, domain_id, params, progress
+    policy_dir, course_file, course, plans, row, log_dir, domain_id, params, progress, max_time_s=None
 ) -> list[AttemptRecord]:
     from solo12_sim.stack_session import StackError, StackSession
 
@@ -265,14 +304,14 @@ def _attempts_on_one_stack(
         log_dir,
         domain_id=domain_id,
         policy_dir=str(policy_dir),
-        course=str(course_file),  # sim_node and heightmap_node build the same terrain from it
+        course=str(Path(course_file).resolve()),  # sim_node and heightmap_node build the same terrain from it
         node_params=params,
     )
     try:
         session.start()
         for plan in plans:
             try:
-                attempt = drive_attempt(session, course, plan)
+                attempt = drive_attempt(session, course, plan, max_time_s)
             except StackError as exc:
                 if session.supervisor.dead():
                     raise

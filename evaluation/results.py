@@ -8,9 +8,11 @@ from dataclasses import asdict, dataclass, field
 
 from evaluation.paper_reference import ALL_CONTINUOUSLY
 from evaluation.protocol import AttemptPlan
+from evaluation.scoring import OUTCOMES as SCORED_OUTCOMES
 from evaluation.scoring import AttemptResult
 
-OUTCOMES = ("success", "fell", "off_course", "stuck", "timeout", "error")
+# What a row line counts: the scorer's outcomes, then attempts that could not run.
+OUTCOMES = (*SCORED_OUTCOMES, "error")
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,14 @@ class RowResult:
         return RowResult(data["row"], data["course"], data["sim"], attempts, float(data.get("wall_s", 0.0)))
 
 
-def summary_line(policy: str, sim: str, rows: list[RowResult]) -> str:
-    """The run's last line; all_continuously_success is nan when that row was not run."""
+def summary_line(policy: str, sim: str, rows: list[RowResult], course: RowResult | None = None) -> str:
+    """The run's last line; all_continuously_success is nan when that Table IV row was not run.
+
+    With `course` (table_iv --course: the row of a user's course, not among `rows`) the line
+    goes on with `course=NAME course_success=RATE`, that row's success rate.
+    """
     rate = next((r.success_rate for r in rows if r.row == ALL_CONTINUOUSLY), math.nan)
-    return f"policy={policy} sim={sim} all_continuously_success={rate:.2f}"
+    line = f"policy={policy} sim={sim} all_continuously_success={rate:.2f}"
+    if course is not None:
+        line += f" course={course.row} course_success={course.success_rate:.2f}"
+    return line

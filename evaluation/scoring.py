@@ -8,7 +8,15 @@ ROS stack and scripted motions in the tests. A runner may add its own fall
 signal (`external_fall`: dropped below the course, physics diverged, the PD
 bridge damping), which counts like a fall seen in the pose, and say where the
 robot left the course's strip (`left_course`): a failure of its own,
-"off_course", since a robot that walks off the end past the goal has not fallen.
+"off_course", since a robot that walks off the end past the goal has not fallen,
+and when the base link touched anything that is not the robot (`base_contact`: a wall,
+a stair riser, the ground): "base_contact", the event training ends an episode on
+(training.env terminates on the base contact sensor). A robot pressed with its base
+against the trench wall's end fails as base_contact, not (6 s later) as stuck.
+
+Every failure is a first event: the earliest sample decides; on the same sample the order
+is fell, base_contact, off_course, stuck, success. A robot tipping over usually shows the
+tilt or the low base before its base touches the ground, so a fall stays a fall.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ class Trajectory:
     pitch_rad: np.ndarray  # (N,)
     external_fall: np.ndarray | None = None  # (N,) bool: the runner saw a fall the pose can't show
     left_course: np.ndarray | None = None  # (N,) bool: the base is outside the course's strip
+    base_contact: np.ndarray | None = None  # (N,) bool: the base link touches something not the robot
 
     def __post_init__(self) -> None:
         n = len(self.time_s)
@@ -45,7 +54,7 @@ class Trajectory:
             "roll_rad": (self.roll_rad.shape, (n,)),
             "pitch_rad": (self.pitch_rad.shape, (n,)),
         }
-        for name in ("external_fall", "left_course"):
+        for name in ("external_fall", "left_course", "base_contact"):
             mask = getattr(self, name)
             if mask is not None:
                 shapes[name] = (mask.shape, (n,))
@@ -68,13 +77,21 @@ class Goal:
 @dataclass(frozen=True)
 class AttemptResult:
     success: bool
-    outcome: str  # "success", "fell", "off_course", "stuck", "timeout"
+    outcome: str  # one of OUTCOMES
     time_to_goal_s: float | None
     final_distance_to_goal_m: float
+    # First sample (s into the attempt, within the time limit) where the base touched anything,
+    # whatever the outcome; None if it never did in the samples the runner recorded.
+    base_contact_s: float | None = None
+
+
+# The outcomes score_attempt returns; on the same sample the first of these that happened wins.
+EVENT_PRIORITY = ("fell", "base_contact", "off_course", "stuck", "success")
+OUTCOMES = ("success", "fell", "base_contact", "off_course", "stuck", "timeout")
 
 
 def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
-    """Success, fall, leaving the course, stuck or time-out, whichever happens first."""
+    """Success, fall, base contact, leaving the course, stuck or time-out, whichever happens first."""
     t = trajectory.time_s - trajectory.time_s[0]
     distance = np.linalg.norm(trajectory.base_xy_m - np.asarray(goal.goal_xy_m), axis=1)
     within = t <= goal.time_limit_s
@@ -89,30 +106,37 @@ def score_attempt(trajectory: Trajectory, goal: Goal) -> AttemptResult:
     reached = distance <= goal.goal_radius_m
     stuck = _stuck_mask(t, distance)
 
-    left = np.zeros(len(t), dtype=bool)
-    if trajectory.left_course is not None:
-        left = np.asarray(trajectory.left_course, dtype=bool)
+    left = _mask(trajectory.left_course, len(t))
+    touched = _mask(trajectory.base_contact, len(t))
     first = {
         "fell": _first_index(fell & within),
+        "base_contact": _first_index(touched & within),
         "off_course": _first_index(left & within),
-        "success": _first_index(reached & within),
         "stuck": _first_index(stuck & within),
+        "success": _first_index(reached & within),
     }
-    events = sorted((i, name) for name, i in first.items() if i is not None)
+    contact_index = first["base_contact"]
+    contact_s = float(t[contact_index]) if contact_index is not None else None
+    events = sorted((i, EVENT_PRIORITY.index(name), name) for name, i in first.items() if i is not None)
     final_distance = float(distance[within][-1])
     if not events:
-        return AttemptResult(False, "timeout", None, final_distance)
-    index, outcome = events[0]
+        return AttemptResult(False, "timeout", None, final_distance, contact_s)
+    index, _, outcome = events[0]
     if outcome == "success":
-        return AttemptResult(True, "success", float(t[index]), float(distance[index]))
-    return AttemptResult(False, outcome, None, float(distance[index]))
+        return AttemptResult(True, "success", float(t[index]), float(distance[index]), contact_s)
+    return AttemptResult(False, outcome, None, float(distance[index]), contact_s)
+
+
+def _mask(values: np.ndarray | None, n: int) -> np.ndarray:
+    return np.zeros(n, dtype=bool) if values is None else np.asarray(values, dtype=bool)
 
 
 def score_if_decided(trajectory: Trajectory, goal: Goal) -> AttemptResult | None:
     """The final result once it can no longer change, else None (the attempt must go on).
 
-    Success, fall, leaving the course and stuck are first events, so a prefix that shows one has its final
-    outcome; without one, the outcome is known only once the time limit has passed.
+    Success, fall, base contact, leaving the course and stuck are first events, so a prefix that
+    shows one has its final outcome; without one, the outcome is known only once the time limit
+    has passed.
     """
     result = score_attempt(trajectory, goal)
     elapsed_s = trajectory.time_s[-1] - trajectory.time_s[0]

@@ -1,18 +1,29 @@
 """`make eval POLICY=... SIM=mujoco|pybullet`: the paper's Table IV protocol on one policy bundle.
 
     python -m evaluation.table_iv --policy DIR --sim mujoco|pybullet [--attempts 10] [--seed S]
-                                  [--rows planar trench_bridge ...] [--json PATH]
+                                  [--rows planar trench_bridge ...] [--course FILE] [--json PATH]
 
 10 attempts per row on the evaluation courses (planar; planar with random obstacles; inclined
 terrain and stairs; trench/bridge; all but inclines/stairs continuously; all continuously),
 each driven by the course's reference command (paper Table V) with a heading controller
 towards the goal (evaluation.protocol). Success (evaluation.scoring): the goal reached within
-the course's time limit (20 s per obstacle, 2 min for a continuous course), no fall, not
+the course's time limit (20 s per obstacle, 2 min for a continuous course), no fall, no base
+contact (the base touching a wall, a riser or the ground, training's termination), not
 stuck, not off the course's strip. --sim mujoco runs all attempts of a row as one batch on
 the training sidecar's physics; --sim pybullet drives the whole ROS stack (run it under
 scripts/with_ros.sh). The seed and every attempt's start pose and command are printed. One line per row, then:
 
     policy=... sim=... all_continuously_success=...
+
+Any course: --course FILE runs the same protocol (attempts, seeds, heading controller,
+scoring) on a course YAML of your own (the format of solo12_terrain_classifier.courses; copy one
+of its courses/ files), as a row named after the course's `name`, instead of the Table IV
+rows (add --rows to run those too). The summary line then goes on with that course's figure:
+
+    policy=... sim=... all_continuously_success=nan course=NAME course_success=0.60
+
+(all_continuously_success stays the "all" row's rate: nan unless --rows ran it). A file that
+is missing or invalid is one line on stderr naming the file and the key, exit status 2.
 """
 
 from __future__ import annotations
@@ -23,7 +34,7 @@ import sys
 from pathlib import Path
 
 from solo12_policy.bundle import BundleError, load_bundle
-from solo12_terrain_classifier.courses import load_course
+from solo12_terrain_classifier.courses import Course, load_course
 
 from evaluation.paper_reference import ROWS_BY_KEY, TABLE_IV_ROWS
 from evaluation.protocol import DEFAULT_SEED, plan_attempts
@@ -45,15 +56,19 @@ def evaluate_bundle(
     progress=print,
     node_params: dict[str, dict[str, object]] | None = None,
     restart_per_attempt: bool = False,
+    courses: list[Course] | None = None,
 ) -> list[RowResult]:
-    """Run the chosen rows; BundleError (one line) when the bundle can't be run here."""
+    """Run the chosen rows, then each of `courses` as a row named after it.
+
+    BundleError (one line) when the bundle can't be run here.
+    """
     if sim not in SIMS:
         raise ValueError(f"unknown sim {sim!r}; expected one of {SIMS}")
     bundle = load_bundle(policy_dir)
     results = []
-    for key in rows:
-        table_row = ROWS_BY_KEY[key]
-        course = load_course(table_row.course)
+    runs = [(key, load_course(ROWS_BY_KEY[key].course)) for key in rows]
+    runs += [(course.name, course) for course in courses or []]
+    for key, course in runs:
         plans = plan_attempts(course, attempts, seed, vary_start=sim == "mujoco" or restart_per_attempt)
         for plan in plans:
             x, y, yaw = plan.start_pose
@@ -78,6 +93,7 @@ def evaluate_bundle(
                 progress=progress,
                 node_params=node_params,
                 restart_per_attempt=restart_per_attempt,
+                max_time_s=max_time_s,
             )
         progress(result.line())
         results.append(result)
@@ -92,7 +108,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--sim", choices=SIMS, default="mujoco")
     p.add_argument("--attempts", type=int, default=10, help="attempts per row (paper: 10)")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of the attempt variations")
-    p.add_argument("--rows", nargs="+", choices=list(ROWS_BY_KEY), default=[r.key for r in TABLE_IV_ROWS])
+    p.add_argument(
+        "--rows",
+        nargs="+",
+        choices=list(ROWS_BY_KEY),
+        default=None,
+        help="Table IV rows (default: all of them, or none with --course)",
+    )
+    p.add_argument(
+        "--course",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="also (with --rows) or only run this course YAML with the same protocol",
+    )
     p.add_argument("--nthread", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--max-time-s", type=float, default=None, help="cap on every time limit (smoke runs)")
     p.add_argument("--log-dir", type=Path, default=None, help="PyBullet node logs (default: temp dirs)")
@@ -111,8 +140,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.attempts < 1:
         print("--attempts must be >= 1", file=sys.stderr)
         return 2
+    user_courses = []
+    if args.course is not None:
+        try:
+            user_courses.append(load_course(args.course))
+        except (ValueError, OSError) as exc:
+            print(f"cannot run --course: {one_line(exc)}", file=sys.stderr)  # names the file and key
+            return 2
+    rows = args.rows if args.rows is not None else [] if user_courses else [r.key for r in TABLE_IV_ROWS]
+    course_note = f" course={args.course}" if args.course is not None else ""
     print(
-        f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}", flush=True
+        f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}"
+        + course_note,
+        flush=True,
     )
     try:
         node_params = node_params_from_args(args.node_param)
@@ -125,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         results = evaluate_bundle(
             args.policy,
             args.sim,
-            args.rows,
+            rows,
             args.attempts,
             args.seed,
             nthread=args.nthread,
@@ -134,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=lambda line: print(line, flush=True),
             node_params=node_params,
             restart_per_attempt=args.restart_per_attempt,
+            courses=user_courses,
         )
     except BundleError as exc:
         print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)
@@ -146,11 +187,21 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "attempts": args.attempts,
             "node_params": node_params,
+            "course": str(args.course) if args.course is not None else None,
             "rows": [r.to_json() for r in results],
         }
         args.json.write_text(json.dumps(payload, indent=1) + "\n")
-    print(summary_line(args.policy, args.sim, results), flush=True)
+    # evaluate_bundle returns the Table IV rows first, then the user's course.
+    table_rows, course_rows = results[: len(rows)], results[len(rows) :]
+    course_row = course_rows[0] if course_rows else None
+    print(summary_line(args.policy, args.sim, table_rows, course=course_row), flush=True)
     return 0
+
+
+def one_line(exc: BaseException) -> str:
+    """An error message on one line (a YAML parser error spans several)."""
+    lines = [line.strip() for line in str(exc).splitlines()]
+    return "; ".join(line for line in lines if line.strip("^ "))  # no blank or caret-only lines
 
 
 if __name__ == "__main__":

@@ -50,7 +50,7 @@ def test_table_iv_runs_one_row_end_to_end_and_prints_it(random_bundle, tmp_path,
     assert saved["seed"] == 5
     assert len(saved["rows"][0]["attempts"]) == 2
     assert all(
-        a["result"]["outcome"] in ("success", "fell", "stuck", "timeout")
+        a["result"]["outcome"] in ("success", "fell", "base_contact", "off_course", "stuck", "timeout")
         for a in saved["rows"][0]["attempts"]
     )
 
@@ -118,3 +118,88 @@ def test_level_courses_get_the_training_floor_plane_others_their_heightfield():
     assert is_level_at_zero(load_course("planar"))
     assert not is_level_at_zero(load_course("planar_obstacles"))
     assert not is_level_at_zero(load_course("trench_bridge"))
+
+
+# A flat start, then a 0.25 m riser at x = 1.5 m (a stairs segment of one 1 m tread): a wall
+# higher than the standing base (~0.2 m).
+WALL_COURSE = (
+    "name: wall_ahead\ndescription: flat, then a 0.25 m riser\nwidth_m: 2.0\n"
+    "start_pose: {x_m: 1.0, y_m: 0.0, yaw_rad: 0.0}\ngoal: {x_m: 2.5, y_m: 0.0, radius_m: 0.3}\n"
+    "time_limit_s: 20.0\ncommand: {vx_mps: 0.3, vy_mps: 0.0, yaw_rate_radps: 0.0}\n"
+    "segments:\n  - {type: flat, length_m: 1.5}\n"
+    "  - {type: stairs, length_m: 1.5, step_height_m: 0.25, step_width_m: 1.0}\n"
+)
+BASE_HALF_LENGTH_M = 0.224  # the SOLO12 base is 0.45 m long (mesh and primitive box alike)
+
+
+def test_base_contact_on_its_back_and_against_a_wall(still_bundle, tmp_path, monkeypatch):
+    """Attempt 0 dropped on its back onto the ground, attempt 1 with its base against the riser."""
+    from evaluation import mujoco_runner
+
+    course_file = tmp_path / "wall.yaml"
+    course_file.write_text(WALL_COURSE)
+    course = load_course(course_file)
+    original = mujoco_runner.start_states
+
+    def placed(course, plans):
+        qpos, qvel = original(course, plans)
+        qpos[0, 3:7] = [0.0, 1.0, 0.0, 0.0]  # roll pi: legs (held at the nominal pose) up
+        qpos[1, 0] = 1.5 - BASE_HALF_LENGTH_M + 0.01  # nose 1 cm into the riser
+        qpos[1, 1] = 0.0
+        qpos[1, 3:7] = [1.0, 0.0, 0.0, 0.0]
+        return qpos, qvel
+
+    monkeypatch.setattr(mujoco_runner, "start_states", placed)
+    plans = plan_attempts(course, 2, seed=1)
+    result = run_row_mujoco(load_bundle(still_bundle), course, plans, "wall_ahead", max_time_s=1.0)
+    on_back, at_wall = (a.result for a in result.attempts)
+    # On its back it tilts past the fall limit from the first sample: the fall comes first,
+    # and the runner still reports the base landing on the ground (~0.2 s after the drop).
+    assert on_back.outcome == "fell"
+    assert on_back.base_contact_s is not None and 0.0 < on_back.base_contact_s < 0.5
+    # Upright against the wall: nothing else happened, so base contact is the outcome.
+    assert at_wall.outcome == "base_contact" and at_wall.base_contact_s == pytest.approx(0.0, abs=0.05)
+    assert "base_contact=1" in result.line()
+
+
+def test_table_iv_runs_a_user_course_file(still_bundle, tmp_path, capsys):
+    course_file = tmp_path / "mine.yaml"
+    course_file.write_text(
+        "name: my_flat\ndescription: a user's course\nwidth_m: 2.0\n"
+        "start_pose: {x_m: 1.0, y_m: 0.0, yaw_rad: 0.0}\ngoal: {x_m: 1.1, y_m: 0.0, radius_m: 0.5}\n"
+        "time_limit_s: 20.0\ncommand: {vx_mps: 0.3, vy_mps: 0.0, yaw_rate_radps: 0.0}\n"
+        "segments:\n  - {type: flat, length_m: 1.5}\n  - {type: incline, length_m: 1.0, slope: 0.1}\n"
+    )
+    out = tmp_path / "mine.json"
+    argv = ["--policy", str(still_bundle), "--course", str(course_file), "--attempts", "2"]
+    rc = table_iv.main(argv + ["--max-time-s", "1.5", "--json", str(out)])
+    assert rc == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].endswith(f"attempts=2 seed=7 course={course_file}")
+    row_lines = [line for line in lines if line.startswith("row=")]
+    # Only the user's course (no Table IV rows), named after the file's `name`; the still robot
+    # stands inside the goal circle from the start (start jitter <= 0.1 m): success.
+    assert len(row_lines) == 1 and row_lines[0].startswith("row=my_flat course=my_flat success=1.00 (2/2)")
+    assert "base_contact=0" in row_lines[0]
+    assert lines[-1] == (
+        f"policy={still_bundle} sim=mujoco all_continuously_success=nan course=my_flat course_success=1.00"
+    )
+    saved = json.loads(out.read_text())
+    assert saved["course"] == str(course_file) and [r["row"] for r in saved["rows"]] == ["my_flat"]
+
+
+def test_table_iv_course_errors_are_one_line_naming_file_and_key(still_bundle, tmp_path, capsys):
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: broken\ndescription: no goal\nwidth_m: 2.0\n")
+    assert table_iv.main(["--policy", str(still_bundle), "--course", str(broken)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and str(broken) in err[0] and "missing key 'start_pose'" in err[0]
+    not_yaml = tmp_path / "not_yaml.yaml"
+    not_yaml.write_text("name: [unclosed\n")
+    assert table_iv.main(["--policy", str(still_bundle), "--course", str(not_yaml)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(not_yaml) in err[0] and "not valid YAML" in err[0]
+    assert table_iv.main(["--policy", str(still_bundle), "--course", str(tmp_path / "none.yaml")]) == 2
+    assert "does not exist" in capsys.readouterr().err

@@ -1,8 +1,8 @@
 """The PyBullet runner's attempt logic against a scripted stand-in for the stack (no ROS, no sim).
 
 The stand-in answers what the runner asks of solo12_sim's StackSession / StackClient: odom
-(a base moving at a scripted speed once the bridge walks), the bridge state, the services,
-the bridge's log. The real stack is exercised by `python -m evaluation.table_iv --sim pybullet`.
+(a base moving at a scripted speed once the bridge walks), sim/base_contact, the bridge state,
+the services, the bridge's log. The real stack is exercised by `python -m evaluation.table_iv --sim pybullet`.
 """
 
 import time
@@ -16,11 +16,14 @@ from evaluation.pybullet_runner import drive_attempt
 
 
 class FakeClient:
-    def __init__(self, speed_mps, start_xy, fall_after_s=None, damping_line=""):
+    def __init__(self, speed_mps, start_xy, fall_after_s=None, damping_line="", touch_after_s=None, onsets=0):
         self.speed_mps = speed_mps
         self.start_xy = start_xy
         self.fall_after_s = fall_after_s
         self.damping_line = damping_line
+        self.touch_after_s = touch_after_s  # a short base touch then, over before the next odom
+        self.base_contact = False
+        self.base_contact_onsets = onsets  # touches before this attempt (an earlier one's fall)
         self.walk_start = None
         self.bridge_state = "damping"
         self.calls = []
@@ -33,6 +36,9 @@ class FakeClient:
         if self.fall_after_s is not None and t > self.fall_after_s and self.bridge_state != "damping":
             self.bridge_state = "damping"
             self.log.append(f"[pd_bridge]: walking -> damping: {self.damping_line}")
+        if self.touch_after_s is not None and t > self.touch_after_s:
+            self.touch_after_s = None
+            self.base_contact_onsets += 1  # True then False on sim/base_contact between two samples
         x = self.start_xy[0] + self.speed_mps * t
         return SimpleNamespace(
             x_m=x, y_m=self.start_xy[1], z_m=0.22, roll_rad=0.0, pitch_rad=0.0, yaw_rad=0.0
@@ -92,6 +98,20 @@ def test_tilt_damping_is_a_fall_and_a_watchdog_is_an_error(planar):
     record = drive_attempt(FakeSession(stale), planar, plan)
     assert record.outcome == "error"
     assert "imu stale" in record.error
+
+
+def test_a_base_touch_between_two_samples_is_base_contact(planar):
+    plan = plan_attempts(planar, 1, seed=0, vary_start=False)[0]
+    # 0.5 m/s would reach the goal in ~10 s; the base touches something at 0.3 s.
+    client = FakeClient(0.5, (1.0, 0.0), touch_after_s=0.3, onsets=2)
+    record = drive_attempt(FakeSession(client), planar, plan)
+    assert record.outcome == "base_contact"
+    assert record.result.base_contact_s == pytest.approx(0.3, abs=0.1)
+    assert client.commands[-1] == (0.0, 0.0, 0.0)
+    # Touches before the attempt (counted when the stack started) are not this attempt's.
+    fast = FakeClient(8.0, (1.0, 0.0), onsets=3)
+    record = drive_attempt(FakeSession(fast), planar, plan)
+    assert record.outcome == "success" and record.result.base_contact_s is None
 
 
 def test_a_stack_per_attempt_gets_a_course_copy_starting_at_the_attempt_pose(planar, tmp_path):

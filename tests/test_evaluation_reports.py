@@ -27,11 +27,12 @@ def _row(key, outcomes, sim="mujoco"):
 
 
 def test_row_line_counts_outcomes_and_errors_are_failures():
-    row = _row("planar", ["success", "fell", "off_course", "stuck", "error"])
-    assert row.success_rate == 0.2  # 1 of 5: an attempt that could not run is no success
+    row = _row("planar", ["success", "fell", "base_contact", "off_course", "stuck", "error"])
+    assert row.success_rate == pytest.approx(1 / 6)  # an attempt that could not run is no success
     line = row.line()
     assert line.startswith(
-        "row=planar course=planar success=0.20 (1/5) success=1 fell=1 off_course=1 stuck=1 timeout=0 error=1"
+        "row=planar course=planar success=0.17 (1/6) success=1 fell=1 base_contact=1 off_course=1 "
+        "stuck=1 timeout=0 error=1"
     )
     assert "mean_time_to_goal_s=5.0" in line and "first_error='stack failed'" in line
     assert RowResult.from_json(row.to_json()).outcome_counts() == row.outcome_counts()
@@ -48,10 +49,26 @@ def test_table_cell_counts_stack_errors_in_words():
     assert make_tables.cell(None, "planar") == "not run"
 
 
+def test_failures_by_outcome_list_base_contact():
+    entry = {
+        "status": "ok",
+        "rows": {"planar": _row("planar", ["success", "base_contact", "stuck"]).to_json()},
+    }
+    assert make_tables.failures_cell(entry, "planar") == "base_contact 1, stuck 1"
+    assert make_tables.failures_cell(entry, "stairs") == "-"
+    assert make_tables.failures_cell({"status": "not trained", "rows": {}}, "planar") == "-"
+    ok = {"status": "ok", "rows": {"planar": _row("planar", ["success", "error"]).to_json()}}
+    assert make_tables.failures_cell(ok, "planar") == "-"  # errors are in the main table's cell
+
+
 def test_summary_line_reads_the_all_continuously_row():
     rows = [_row("planar", ["success"]), _row("all", ["success", "fell", "fell", "fell"])]
     assert summary_line("p", "mujoco", rows) == "policy=p sim=mujoco all_continuously_success=0.25"
     assert summary_line("p", "mujoco", rows[:1]) == "policy=p sim=mujoco all_continuously_success=nan"
+    mine = _row("my_course", ["success", "base_contact"])
+    assert summary_line("p", "mujoco", [], course=mine) == (
+        "policy=p sim=mujoco all_continuously_success=nan course=my_course course_success=0.50"
+    )
 
 
 def test_readme_sections_are_replaced_one_at_a_time(tmp_path):
@@ -109,6 +126,9 @@ def test_table_iv_markdown_says_not_trained_instead_of_numbers():
         "50% (1/2)",
     ]
     assert "joint order differs" in text
+    failures = [line for line in text.splitlines() if line.startswith("| Planar Terrain")][1]
+    assert [c.strip() for c in failures.strip("|").split("|")] == ["Planar Terrain", "-", "-", "fell 1"]
+    assert "base_contact" in text
     assert "Inclined" not in text  # rows not run are not shown
     assert "PyBullet (ROS stack)" not in text  # nor simulators
 

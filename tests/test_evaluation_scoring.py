@@ -137,3 +137,66 @@ def test_left_course_mask_must_match_the_samples():
             t.pitch_rad,
             left_course=np.zeros(3, dtype=bool),
         )
+
+
+def _with_contact(trajectory, contact):
+    t = trajectory
+    return Trajectory(
+        t.time_s,
+        t.base_xy_m,
+        t.base_height_above_terrain_m,
+        t.roll_rad,
+        t.pitch_rad,
+        t.external_fall,
+        t.left_course,
+        base_contact=contact,
+    )
+
+
+def test_base_against_a_wall_is_base_contact_not_stuck():
+    # Walks 1 m, then stands pressed against a wall with its base from t = 2.5 s on: without the
+    # contact signal this would be "stuck" once the 6 s window has passed.
+    xy = np.minimum(_walk(0.4, 20.0), 1.0)
+    xy[:, 1] = 0.0
+    contact = np.zeros(len(xy), dtype=bool)
+    contact[50:] = True
+    assert score_attempt(_trajectory(xy), GOAL).outcome == "stuck"
+    result = score_attempt(_with_contact(_trajectory(xy), contact), GOAL)
+    assert result.outcome == "base_contact" and not result.success
+    assert result.base_contact_s == pytest.approx(2.5)
+    assert result.final_distance_to_goal_m == pytest.approx(3.0)
+    # A first event: once touched, it is decided, whatever happens later.
+    assert score_if_decided(_with_contact(_trajectory(xy[:60]), contact[:60]), GOAL).outcome == "base_contact"
+
+
+def test_a_short_touch_on_the_way_fails_the_attempt_even_if_the_goal_comes_later():
+    xy = _walk(0.4, 20.0)
+    contact = np.zeros(len(xy), dtype=bool)
+    contact[100] = True  # one sample, at t = 5 s; the goal is reached at 8.75 s
+    result = score_attempt(_with_contact(_trajectory(xy), contact), GOAL)
+    assert result.outcome == "base_contact" and result.time_to_goal_s is None
+
+
+def test_first_event_decides_between_base_contact_and_the_others():
+    xy = _walk(0.4, 20.0)
+    height = np.full(len(xy), 0.2)
+    height[60:] = 0.03  # fell at t = 3 s
+    contact = np.zeros(len(xy), dtype=bool)
+    contact[80:] = True  # lying on its back, the base touches at t = 4 s
+    fell_first = score_attempt(_with_contact(_trajectory(xy, height=height), contact), GOAL)
+    assert fell_first.outcome == "fell"
+    assert fell_first.base_contact_s == pytest.approx(4.0)  # reported, though the fall decided
+    # The same sample: a fall stays a fall (EVENT_PRIORITY); a touch after the goal is a success.
+    same = np.zeros(len(xy), dtype=bool)
+    same[60:] = True
+    assert score_attempt(_with_contact(_trajectory(xy, height=height), same), GOAL).outcome == "fell"
+    late = np.zeros(len(xy), dtype=bool)
+    late[-5:] = True
+    walked = score_attempt(_with_contact(_trajectory(xy), late), GOAL)
+    assert walked.success and walked.base_contact_s is not None
+    assert score_attempt(_trajectory(xy), GOAL).base_contact_s is None
+
+
+def test_base_contact_mask_must_match_the_samples():
+    with pytest.raises(ValueError, match="base_contact"):
+        _with_contact(_trajectory(_walk(0.4, 2.0)), np.zeros(3, dtype=bool))

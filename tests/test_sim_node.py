@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import NodeProcess
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_pd_bridge.joint_command_codec import JointCommand, encode
+from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -33,10 +34,17 @@ class SimListener:
         self.imus: list[Imu] = []
         self.odoms: list[Odometry] = []
         self.diagnostics: list[DiagnosticArray] = []
+        self.base_contacts: list[bool] = []
         node.create_subscription(JointState, "joint_states", self.joint_states.append, best_effort)
         node.create_subscription(Imu, "imu", self.imus.append, best_effort)
         node.create_subscription(Odometry, "odom", self.odoms.append, best_effort)
         node.create_subscription(DiagnosticArray, "diagnostics", self.diagnostics.append, 10)
+        latched = QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        node.create_subscription(
+            Bool, "sim/base_contact", lambda m: self.base_contacts.append(m.data), latched
+        )
         self.command_pub = node.create_publisher(JointTrajectory, "joint_commands", 1)
         self.reset_client = node.create_client(Trigger, "sim/reset")
 
@@ -94,6 +102,11 @@ def test_publishes_named_joint_states_imu_and_odom_in_the_right_frames(domain_id
         assert probe.spin_until(lambda: sim_topics.diagnostic("real_time_factor") is not None, 10.0)
         assert sim_topics.diagnostic("passive") == "True"
         assert float(sim_topics.diagnostic("step_time_us")) > 0.0
+        # Base contact on change: the first value, then only changes (never the same twice running).
+        assert sim_topics.base_contacts, "nothing on sim/base_contact"
+        changes = sim_topics.base_contacts
+        assert all(a != b for a, b in zip(changes, changes[1:], strict=False))
+        assert sim_topics.diagnostic("base_contact") in ("True", "False")
         assert sim.stop() == 0, sim.output()  # Ctrl-C ends physics thread and node cleanly
         assert "physics thread stopped" not in sim.output()
 

@@ -47,6 +47,19 @@ def test_zero_gains_collapse(world, command):
     np.testing.assert_array_equal(state.joint_effort_nm, 0.0)
 
 
+def test_base_contact_on_its_back_not_when_standing(world):
+    world.set_command(STAND)
+    world.step(1000)
+    state = world.read_state()
+    assert not state.base_contact and not state.fallen
+    # Dropped on its back with the legs held up at the nominal pose: the base lands on the ground.
+    pos, _ = world.start_pose()
+    world._robot.reset_state(pos, (1.0, 0.0, 0.0, 0.0), None)  # roll pi
+    world.step(1000)
+    state = world.read_state()
+    assert state.base_contact and world.base_contact() and state.fallen
+
+
 def test_torques_never_exceed_the_limit(world):
     # kp 100 towards a pose 1 rad away asks for ~100 N m: the PD law must saturate at 1.9 N m.
     far = JointCommand.position(C.NOMINAL_JOINT_POS + np.array([0.5, 1.0, -1.0] * 4), kp=100.0, kd=1.0)

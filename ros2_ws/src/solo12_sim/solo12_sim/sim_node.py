@@ -12,6 +12,12 @@ joint_commands (JointTrajectory) are decoded with solo12_pd_bridge.joint_command
 a bad one is logged (with its reason, throttled) and ignored, the last good one kept.
 Until a first good command arrives the joints are passive. sim/reset (std_srvs/Trigger)
 puts the robot back at the course's start pose.
+
+sim/base_contact (std_msgs/Bool, reliable, transient local) says whether the base link touches
+anything that is not the robot (world.SimWorld.base_contact: ground, wall, box), checked after
+every physics chunk (each joint_states or odom publication: 4 ms at the defaults) and published
+when it changes, so a subscriber sees every touch, however short, and when it began.
+Only the evaluation reads it (the Table IV scorer's base_contact); no node acts on it.
 """
 
 from __future__ import annotations
@@ -23,12 +29,13 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_description.ros_executor import run_node
 from solo12_description.ros_params import declare_param
 from solo12_pd_bridge.joint_command_codec import CommandError, decode
+from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -62,6 +69,10 @@ class SimNode(Node):
         self._imu_pub = self.create_publisher(Imu, "imu", sensor_qos)
         self._odom_pub = self.create_publisher(Odometry, "odom", sensor_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        contact_qos = QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        self._contact_pub = self.create_publisher(Bool, "sim/base_contact", contact_qos)
         self.create_subscription(JointTrajectory, "joint_commands", self._on_command, 1)
         self.create_service(Trigger, "sim/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -81,6 +92,7 @@ class SimNode(Node):
         self._last_rejection = ""
         self._last_log_s: dict[str, float] = {}
         self._fallen = False
+        self._base_contact: bool | None = None  # last value published on sim/base_contact
         self._running = True
         self._physics_error: str | None = None
         self._anchor = (time.monotonic(), 0)  # (wall s, sim step) the pacing counts from; under _world_lock
@@ -122,6 +134,9 @@ class SimNode(Node):
                 self._stats.add_steps(target - step, time.perf_counter() - t0)
                 state = world.read_state()
             self._fallen = state.fallen
+            if state.base_contact != self._base_contact:
+                self._base_contact = state.base_contact
+                self._contact_pub.publish(Bool(data=state.base_contact))
             stamp = self.get_clock().now().to_msg()
             if target % self._js_every == 0:
                 self._publish_sensors(state, stamp)
@@ -217,6 +232,7 @@ class SimNode(Node):
             "last_rejection": self._last_rejection,
             "passive": str(self._world.command is None),
             "fallen": str(self._fallen),
+            "base_contact": str(bool(self._base_contact)),
             "course": self._world.config.course,
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]

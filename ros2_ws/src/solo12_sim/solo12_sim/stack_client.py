@@ -23,7 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -78,6 +78,9 @@ class StackClient:
         self.terrain_class = ""
         self.bridge_state = ""
         self.ground_height_m = float("nan")  # terrain height under the base, from the height map
+        # sim/base_contact (sim_node only): the base touches something now; touches begun so far.
+        self.base_contact = False
+        self.base_contact_onsets = 0
         self.watch = Watch()
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -90,6 +93,10 @@ class StackClient:
         node.create_subscription(JointState, "joint_targets", self._on_targets, 10)
         node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
         node.create_subscription(Image, "height_map", self._on_height_map, qos_profile_sensor_data)
+        contact_qos = QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        node.create_subscription(Bool, "sim/base_contact", self._on_base_contact, contact_qos)
         if watch_commands:
             node.create_subscription(JointTrajectory, "joint_commands", self._on_commands, 10)
         self._bridge_clients = {s: node.create_client(Trigger, f"pd_bridge/{s}") for s in BRIDGE_SERVICES}
@@ -102,6 +109,11 @@ class StackClient:
         self.base = BaseState(
             time.monotonic(), p.x, p.y, p.z, roll, pitch, yaw, t.linear.x, t.linear.y, t.angular.z
         )
+
+    def _on_base_contact(self, msg: Bool) -> None:
+        if msg.data and not self.base_contact:
+            self.base_contact_onsets += 1
+        self.base_contact = bool(msg.data)
 
     def _on_terrain(self, msg: String) -> None:
         self.terrain_class = msg.data

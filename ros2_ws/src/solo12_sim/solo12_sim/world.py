@@ -3,7 +3,7 @@
     world = SimWorld(WorldConfig(course="flat"))
     world.set_command(JointCommand.position(C.NOMINAL_JOINT_POS, kp=5.0, kd=0.3))
     world.step(1000)            # 1 s at 1 kHz
-    state = world.read_state()  # joints, base pose and body-frame twist, IMU, fallen
+    state = world.read_state()  # joints, base pose and body-frame twist, IMU, base contact, fallen
 
 Physics runs at 1 kHz. At every step the latest JointCommand goes through
 solo12_pd_bridge.pd_law.pd_torque (saturated at the torque limit), as the SOLO12
@@ -76,6 +76,9 @@ class RobotState:
     imu_gyro_rad_s: np.ndarray
     imu_accel_m_s2: np.ndarray  # specific force in the base frame: +g up at rest
     fallen: bool
+    # The base link touches a body other than the robot (ground, heightfield, box, wall), as
+    # training's base contact sensor (training.backend) and the Table IV scorer's base_contact.
+    base_contact: bool = False
 
 
 def yaw_to_quat_xyzw(yaw_rad: float) -> tuple[float, float, float, float]:
@@ -186,6 +189,7 @@ class SimWorld:
         if now_s > self._last_read_time_s:  # acceleration averaged over the time since the last read
             self._accel_world = (lin_world - self._last_lin_vel_world) / (now_s - self._last_read_time_s)
             self._last_lin_vel_world, self._last_read_time_s = lin_world, now_s
+        contact = self.base_contact()
         gravity_reaction = np.array([0.0, 0.0, C.GRAVITY_M_S2])
         accel_body = rot.T @ (self._accel_world + gravity_reaction)
         gyro = rot.T @ ang_world
@@ -209,20 +213,24 @@ class SimWorld:
             imu_quat_xyzw=imu_quat,
             imu_gyro_rad_s=gyro,
             imu_accel_m_s2=accel_body,
-            fallen=self._fallen(base_pos, base_quat),
+            fallen=self._fallen(base_pos, base_quat, contact),
+            base_contact=contact,
         )
 
-    def _fallen(self, base_pos: np.ndarray, base_quat: np.ndarray) -> bool:
+    def base_contact(self) -> bool:
+        """The base link touches anything that is not the robot (the ground may be several bodies)."""
+        robot_id = self._robot.body_id
+        contacts = pb.getContactPoints(bodyA=robot_id, linkIndexA=-1, physicsClientId=self._client)
+        return any(c[2] != robot_id for c in contacts)  # c[2]: bodyUniqueIdB
+
+    def _fallen(self, base_pos: np.ndarray, base_quat: np.ndarray, base_contact: bool) -> bool:
         """The base touches the ground or sinks below FALL_BASE_HEIGHT_M, or it tilts past FALL_TILT_RAD."""
         roll, pitch, _ = pb.getEulerFromQuaternion(base_quat)
         if max(abs(roll), abs(pitch)) > FALL_TILT_RAD:
             return True
         if base_pos[2] - self.terrain_height_m(base_pos[0], base_pos[1]) < FALL_BASE_HEIGHT_M:
             return True
-        contacts = pb.getContactPoints(
-            bodyA=self._robot.body_id, bodyB=self._ground_id, linkIndexA=-1, physicsClientId=self._client
-        )
-        return len(contacts) > 0
+        return base_contact
 
     def reset(self, joint_pos_rad: np.ndarray | None = None) -> None:
         """Back to the start pose at rest (joints nominal unless given); the command is kept."""
