@@ -256,7 +256,9 @@ class Solo12Env(VecEnv):
     def _finish_terrain_episodes(self, done_ids: np.ndarray, res: StepResult, fell: np.ndarray) -> dict:
         """Curriculum verdicts on finished episodes, moves up/down, and their per-type log values."""
         cur = self.curriculum
-        elapsed_s = self._lived_steps[done_ids] * self.dt_s
+        # A time-out is judged by the time the episode lasted (the runner shortens first episodes
+        # at random); a fall by the whole episode it cut short, as legged_gym judges every episode.
+        elapsed_s = np.where(fell, self.cfg.episode_length_s, self._lived_steps[done_ids] * self.dt_s)
         base_xy = res.qpos[done_ids, :2]
         commands = self.commands.commands[done_ids]
         moved_up, moved_down = cur.verdicts(cur.spawn_xy_m[done_ids], base_xy, commands, elapsed_s)

@@ -2,8 +2,9 @@
 
 Curriculum (legged_gym, paper): at each episode end an env moves up a row when it walked more than
 half a tile, down when it walked less than half the distance its command asked for in the time the
-episode lasted (legged_gym takes the full episode length, which sends every env whose first
-episode the runner shortens at random down a row); past the top row it gets a random row. Envs
+episode lasted, the full episode for a fall (legged_gym takes the full episode length for every
+episode, which sends every env whose first episode the runner shortens at random down a row);
+past the top row it gets a random row. Envs
 start on rows 0-5 (paper's code) and spawn in the 1 x 1 m area at their tile's centre; on trench
 and bridge tiles they spawn at the hub (+-0.05 m, paper's code) facing one of the eight radial
 corridors (heading quantised to 45 degrees). The rows and columns of all envs are the
