@@ -19,7 +19,7 @@ POLICY ?= policies/solo12_flat
 TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policies/solo12_rough)
 SIM ?= mujoco
 
-.PHONY: setup demo test lint train bench-model bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
+.PHONY: setup demo test lint train bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
 	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(WS_STAMP)
@@ -63,6 +63,9 @@ bench-heightmap: setup
 
 bench-model: setup
 	$(PY) -m solo12_description.measure $(ARGS)
+
+measure-widths: setup
+	$(PY) -m solo12_description.measure --widths $(ARGS)
 
 bench-sim: setup
 	$(ROS_RUN) $(PY) -m solo12_sim.bench_sim $(ARGS)

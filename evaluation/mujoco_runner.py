@@ -28,7 +28,7 @@ from solo12_description import constants as C
 from solo12_description import mujoco_model
 from solo12_policy.bundle import PolicyBundle
 from solo12_terrain_classifier.courses import Course
-from solo12_terrain_classifier.engines import add_heightfield_to_mjspec
+from solo12_terrain_classifier.engines import add_course_to_mjspec
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 
 from evaluation.protocol import AttemptPlan, dropped_off_course, goal_of, heading_commands, left_course
@@ -51,18 +51,22 @@ def is_level_at_zero(course: Course) -> bool:
 
 
 def build_course_backend(course: Course, num_envs: int, nthread: int = 2) -> MujocoRolloutBackend:
-    """The training model on the course's ground, as a rollout backend.
+    """The training model (EnvConfig().collision_model: primitives) on the course's ground, as a
+    rollout backend.
 
-    A level course at z = 0 gets the model's floor plane, the ground the flat task trains on;
-    any other course its HeightField as an hfield with the training's heightfield contact
-    settings (mujoco_model.use_heightfield_contacts: the prisms of an hfield add tilted contacts
-    per foot sphere that the plane has not).
+    A level course at z = 0 without boxes gets the model's floor plane, the ground the flat task
+    trains on; any other course its physics ground (engines.add_course_to_mjspec: physics_field
+    as an hfield plus the course's boxes: stair treads, obstacles, trench walls, bridge deck),
+    every ground geom with the training's heightfield contact settings
+    (mujoco_model.use_ground_contacts: the prisms of an hfield add tilted contacts per foot
+    sphere that the plane has not). The height map and the scoring read course.field.
     """
-    level = is_level_at_zero(course)
-    spec = mujoco_model.build_spec(floor=level, timestep_s=ENV_DEFAULTS.physics_dt_s)
+    level = is_level_at_zero(course) and not course.boxes
+    spec = mujoco_model.build_spec(
+        floor=level, timestep_s=ENV_DEFAULTS.physics_dt_s, collision_model=ENV_DEFAULTS.collision_model
+    )
     if not level:
-        add_heightfield_to_mjspec(spec, course.field, name=TERRAIN_GEOM)
-        mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
+        add_course_to_mjspec(spec, course, name=TERRAIN_GEOM)
     add_contact_sensors(spec)
     model = spec.compile()
     disable_self_collisions(model)

@@ -203,3 +203,29 @@ def test_table_iv_course_errors_are_one_line_naming_file_and_key(still_bundle, t
     assert len(err) == 1 and str(not_yaml) in err[0] and "not valid YAML" in err[0]
     assert table_iv.main(["--policy", str(still_bundle), "--course", str(tmp_path / "none.yaml")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_course_backend_is_the_training_collision_model_on_the_course_physics_ground():
+    import mujoco
+    from solo12_description.mujoco_model import FLOOR_GEOM, HFIELD_SOLREF
+
+    from evaluation.mujoco_runner import ENV_DEFAULTS, TERRAIN_GEOM, build_course_backend
+
+    assert ENV_DEFAULTS.collision_model == "primitives"
+    for name, floor in (("planar", True), ("planar_obstacles", False), ("trench_bridge", False)):
+        course = load_course(name)
+        backend = build_course_backend(course, 1, nthread=1)
+        try:
+            model = backend.models[0]
+        finally:
+            backend.close()
+        robot = model.geom_bodyid != 0
+        assert not np.any(model.geom_type[robot] == mujoco.mjtGeom.mjGEOM_MESH)  # primitives
+        names = [model.geom(g).name for g in np.flatnonzero(~robot)]
+        assert (FLOOR_GEOM in names) == floor
+        if not floor:
+            boxes = [n for n in names if n.startswith(f"{TERRAIN_GEOM}_box_")]
+            assert TERRAIN_GEOM in names and len(boxes) == len(course.boxes) > 0
+            for geom in [TERRAIN_GEOM, *boxes]:
+                assert model.geom(geom).priority[0] == 1
+                np.testing.assert_allclose(model.geom(geom).solref, HFIELD_SOLREF)

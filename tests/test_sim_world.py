@@ -123,3 +123,18 @@ def test_unknown_course_is_a_clear_error():
     with pytest.raises((ValueError, FileNotFoundError, KeyError)) as info:
         SimWorld(WorldConfig(course="no_such_course"))
     assert "no_such_course" in str(info.value)
+
+
+def test_course_ground_is_the_physics_field_and_its_boxes():
+    with SimWorld(WorldConfig(course="trench_bridge")) as w:
+        course = load_course("trench_bridge")
+        assert len(w._ground_ids) == 1 + len(course.boxes)  # heightfield, 2 walls, deck
+        # terrain_height_m is the physics surface: vertical faces at +-0.16 m (walls), +-0.21 m (deck).
+        assert w.terrain_height_m(3.5, 0.155) == pytest.approx(0.0, abs=1e-6)
+        assert w.terrain_height_m(3.5, 0.165) == pytest.approx(0.8)
+        assert w.terrain_height_m(8.0, 0.205) == pytest.approx(0.0, abs=1e-6)
+        assert w.terrain_height_m(8.0, 0.215) == pytest.approx(-2.0)
+    with SimWorld(WorldConfig(course="planar_obstacles")) as w:  # level, but with boxes: no plane
+        assert len(w._ground_ids) == 1 + len(load_course("planar_obstacles").boxes)
+    with SimWorld(WorldConfig(course="planar")) as w:  # level and no boxes: the plane
+        assert len(w._ground_ids) == 1 and w.terrain_height_m(3.0, 1.0) == 0.0

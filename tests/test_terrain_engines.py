@@ -13,12 +13,15 @@ import pybullet
 import pytest
 from solo12_terrain_classifier.courses import load_course
 from solo12_terrain_classifier.engines import (
+    add_course_to_mjspec,
     add_heightfield_to_mjspec,
+    load_course_pybullet,
     load_heightfield_pybullet,
     mujoco_ray_heights,
     pybullet_ray_heights,
 )
 from solo12_terrain_classifier.heightfield import HeightField
+from solo12_terrain_classifier.solids import near_faces, surface_height
 from solo12_terrain_classifier.terrain import make_tile
 
 TOLERANCE_M = 0.01
@@ -116,3 +119,100 @@ def test_terrain_joins_the_solo12_spec():
     np.testing.assert_allclose(
         mujoco_ray_heights(model, data, xy, 2.0), field.height_at(xy[:, 0], xy[:, 1]), atol=TOLERANCE_M
     )
+
+
+# --- a course's physics ground: physics_field + boxes (solids.py) in both engines -------------------
+
+
+def course_ground_heights(course, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ray heights (MuJoCo, PyBullet) of the course's physics ground at world points."""
+    top = max(course.physics_field.height_range_m[1], max((b.top_m for b in course.boxes), default=0.0)) + 1.0
+    bottom = course.physics_field.height_range_m[0] - 1.0
+    spec = mujoco.MjSpec()
+    names = add_course_to_mjspec(spec, course)
+    assert names[0] == "terrain" and len(names) == 1 + len(course.boxes)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    from_mujoco = mujoco_ray_heights(model, data, xy, top)
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        bodies = load_course_pybullet(client, course)
+        assert len(bodies) == 1 + len(course.boxes)
+        from_pybullet = pybullet_ray_heights(client, xy, top, bottom)
+    finally:
+        pybullet.disconnect(client)
+    return from_mujoco, from_pybullet
+
+
+def physics_surface(course, xy: np.ndarray) -> np.ndarray:
+    x, y = xy[:, 0], xy[:, 1]
+    return surface_height(course.physics_field.height_at(x, y), x, y, course.boxes)
+
+
+@pytest.mark.parametrize("name", ["trench_bridge", "inclines_stairs", "planar_obstacles"])
+def test_course_ground_loads_with_its_boxes_in_both_engines(name):
+    course = load_course(name)
+    field = course.physics_field
+    rng = np.random.default_rng(5)
+    # Random points off the far edges (PyBullet's rays miss the last vertices) and 5 mm or more
+    # from any box face, where the ray must find max(field, boxes).
+    x_min, x_max, y_min, y_max = field.bounds_m
+    xy = np.column_stack([rng.uniform(x_min, x_max - 0.1, 3000), rng.uniform(y_min, y_max - 0.1, 3000)])
+    xy = xy[~near_faces(course.boxes, xy[:, 0], xy[:, 1], 0.005)][:400]
+    centres = np.array([b.center_m[:2] for b in course.boxes])  # and every box's centre
+    xy = np.vstack([xy, centres[~near_faces(course.boxes, centres[:, 0], centres[:, 1], 0.005)]])
+    expected = physics_surface(course, xy)
+    from_mujoco, from_pybullet = course_ground_heights(course, xy)
+    np.testing.assert_allclose(from_mujoco, expected, atol=TOLERANCE_M)
+    np.testing.assert_allclose(from_pybullet, expected, atol=TOLERANCE_M)
+    # Box tops are exact: no hfield triangle or margin above or below them.
+    on_box = np.zeros(len(xy), dtype=bool)
+    for box in course.boxes:
+        on_box |= box.covers_xy(xy[:, 0], xy[:, 1]) & (box.top_m >= expected - 1e-9)
+    assert on_box.sum() >= len(course.boxes) // 2
+    np.testing.assert_allclose(from_mujoco[on_box], expected[on_box], atol=1e-4)
+    np.testing.assert_allclose(from_pybullet[on_box], expected[on_box], atol=1e-3)
+
+
+def test_risers_walls_and_deck_edges_stand_where_the_course_puts_them_in_both_engines():
+    stairs_course, narrow = load_course("inclines_stairs"), load_course("trench_bridge")
+    up = next(s for s in stairs_course.segments if s.type == "stairs" and s.params["step_height_m"] > 0)
+    risers = up.x_start_m + 0.3 * np.arange(5)
+    d = 0.005
+    probes = {
+        # course, points, expected heights
+        "risers": (
+            stairs_course,
+            np.column_stack([np.r_[risers - d, risers + d], np.full(10, 0.4)]),
+            np.r_[0.05 * np.arange(5), 0.05 * np.arange(1, 6)],
+        ),
+        "trench walls": (
+            narrow,
+            np.array([[3.5, -0.16 - d], [3.5, -0.16 + d], [3.5, 0.16 - d], [3.5, 0.16 + d]]),
+            np.array([0.8, 0.0, 0.0, 0.8]),
+        ),
+        "deck edges": (
+            narrow,
+            np.array([[8.0, -0.21 - d], [8.0, -0.21 + d], [8.0, 0.21 - d], [8.0, 0.21 + d]]),
+            np.array([-2.0, 0.0, 0.0, -2.0]),
+        ),
+    }
+    for label, (course, xy, expected) in probes.items():
+        from_mujoco, from_pybullet = course_ground_heights(course, xy)
+        np.testing.assert_allclose(from_mujoco, expected, atol=1e-3, err_msg=f"mujoco {label}")
+        np.testing.assert_allclose(from_pybullet, expected, atol=1e-3, err_msg=f"pybullet {label}")
+
+
+def test_course_ground_geoms_get_the_heightfield_contact_settings():
+    from solo12_description.mujoco_model import HFIELD_SOLREF
+
+    course = load_course("trench_bridge")
+    spec = mujoco.MjSpec()
+    names = add_course_to_mjspec(spec, course)
+    model = spec.compile()
+    assert model.opt.noslip_iterations == 0
+    for name in names:
+        geom = model.geom(name)
+        assert geom.priority[0] == 1
+        np.testing.assert_allclose(geom.solref, HFIELD_SOLREF)

@@ -10,9 +10,12 @@ solo12_pd_bridge.pd_law.pd_torque (saturated at the torque limit), as the SOLO12
 motor drivers do on the robot; with no command (None) the joints are free.
 The ground is a course of solo12_terrain_classifier.courses (a name such as
 "flat" or "trench_bridge", or a YAML path), the same file heightmap_node reads;
-the robot starts and resets at the course's start pose. A level course becomes
-an infinite plane at its height (cheaper contacts, no edge to fall off); any
-other is loaded as a PyBullet heightfield.
+the robot starts and resets at the course's start pose. A level course without
+boxes becomes an infinite plane at its height (cheaper contacts, no edge to fall
+off); any other is loaded as its physics ground: the course's physics_field as a
+PyBullet heightfield plus its boxes (stair treads, obstacles, trench walls, bridge
+deck) as static bodies (engines.load_course_pybullet). heightmap_node samples the
+course's `field`, the same terrain at the grid's vertices.
 Not thread-safe: sim_node serialises access with a lock.
 """
 
@@ -28,7 +31,8 @@ from solo12_description.pybullet_model import Solo12PyBullet, load_solo12
 from solo12_pd_bridge.joint_command_codec import JointCommand
 from solo12_pd_bridge.pd_law import pd_torque
 from solo12_terrain_classifier.courses import Course, load_course
-from solo12_terrain_classifier.engines import load_heightfield_pybullet
+from solo12_terrain_classifier.engines import load_course_pybullet
+from solo12_terrain_classifier.solids import surface_height
 
 PHYSICS_DT_S = 0.001  # 1 kHz, the rate the PD law runs at in simulation
 DEFAULT_COURSE = "flat"
@@ -93,8 +97,9 @@ class SimWorld:
         if not (math.isfinite(self.config.torque_limit_nm) and self.config.torque_limit_nm > 0):
             raise ValueError(f"torque_limit_nm must be > 0, got {self.config.torque_limit_nm}")
         self._course: Course = load_course(self.config.course)
-        low_m, high_m = self._course.field.height_range_m
-        self._level_height_m: float | None = low_m if high_m - low_m < 1e-6 else None
+        low_m, high_m = self._course.physics_field.height_range_m
+        level = high_m - low_m < 1e-6 and not self._course.boxes
+        self._level_height_m: float | None = low_m if level else None
         self._rng = np.random.default_rng(self.config.seed)
         self._client = pb.connect(pb.GUI if self.config.gui else pb.DIRECT)
         if self._client < 0:
@@ -102,7 +107,7 @@ class SimWorld:
         cid = self._client
         pb.setGravity(0.0, 0.0, -C.GRAVITY_M_S2, physicsClientId=cid)
         pb.setTimeStep(PHYSICS_DT_S, physicsClientId=cid)
-        self._ground_id = self._make_ground()
+        self._ground_ids = self._make_ground()  # the plane, or the heightfield then the boxes
         self._robot: Solo12PyBullet = load_solo12(cid, *self.start_pose())
         self._robot.disable_default_motors()
         self._command: JointCommand | None = None
@@ -115,7 +120,9 @@ class SimWorld:
 
     # ----- setup
 
-    def _make_ground(self) -> int:
+    def _make_ground(self) -> list[int]:
+        """Body ids of the ground: one plane for a level course without boxes, else the course's
+        physics heightfield followed by one static body per box."""
         cid = self._client
         if self._level_height_m is not None:
             shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
@@ -126,8 +133,8 @@ class SimWorld:
                 physicsClientId=cid,
             )
             pb.changeDynamics(ground, -1, lateralFriction=GROUND_LATERAL_FRICTION, physicsClientId=cid)
-            return ground
-        return load_heightfield_pybullet(cid, self._course.field, lateral_friction=GROUND_LATERAL_FRICTION)
+            return [ground]
+        return load_course_pybullet(cid, self._course, lateral_friction=GROUND_LATERAL_FRICTION)
 
     def start_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
         """(base position m, base quaternion x y z w) the robot starts (and resets) at."""
@@ -135,9 +142,15 @@ class SimWorld:
         return (x, y, self._course.start_height_m + self.config.spawn_height_m), yaw_to_quat_xyzw(yaw)
 
     def terrain_height_m(self, x_m: float, y_m: float) -> float:
+        """Height (m) of the physics surface under (x, y): max(physics_field, box tops), what the
+        robot stands on and lies on in this world. The fall test measures the base's clearance
+        above it; the sampling `field` would put a riser or a deck edge up to a cell off (its
+        faces are one-cell ramps), and equals this surface away from the faces anyway."""
         if self._level_height_m is not None:
             return self._level_height_m
-        return float(self._course.field.height_at(x_m, y_m))
+        course = self._course
+        x, y = np.array([x_m]), np.array([y_m])
+        return float(surface_height(course.physics_field.height_at(x, y), x, y, course.boxes)[0])
 
     # ----- control and stepping
 

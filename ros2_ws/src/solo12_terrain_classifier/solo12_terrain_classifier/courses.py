@@ -12,10 +12,37 @@ Validation is strict: an unknown key, a missing key or a wrong type raises
 ValueError naming the file and the key. Segment types and their parameters
 (besides `type` and `length_m`) are listed in SEGMENT_PARAMETERS.
 
-Narrow passages: a corridor of width w keeps the vertices with |y| < w / 2
-level; the wall or drop face then runs between the last level vertex and the
-first wall vertex, so at half height it lies exactly at +-w / 2 when w / 2 is
-an odd multiple of half a cell (0.22 m and 0.42 m on the 0.02 m grid used here).
+Two fields and a set of boxes per course (solids.py):
+
+- `field` is the sampling truth, what heightmap_node and the classifier read and what the
+  evaluation measures heights against: the terrain's height at every vertex of the grid
+  (default `cell_size_m` 0.05 m, the training terrain's grid), bilinear in between.
+- `physics_field` and `boxes` are what the engines load (engines.add_course_to_mjspec,
+  engines.load_course_pybullet): the vertical faces that a vertex grid cannot give stand as
+  boxes in a heightfield. Stairs: one box per tread, risers exactly at the tread boundaries,
+  on a physics field lowered to the segment's base (a descending flight also gets a landing
+  box over the last cell before it, where the field drops). Obstacles: each obstacle a box on
+  level ground. Trench: two wall boxes from +-width_m / 2 out to the strip's edges on level
+  ground. Bridge: a deck box of exactly width_m (reaching back over the last cell before the
+  segment, where the field drops) on a physics field at -drop_m across the segment.
+  Invariant (solids.py): max(physics_field, boxes) equals `field` at every vertex farther than
+  one cell from a box's side face (Chebyshev distance in the box's frame).
+
+Why 0.05 m cells: MuJoCo collides a 0.016 m foot sphere with every prism of an hfield it
+overlaps, and on 0.02 m cells it wedges between them: a foot touch force over 100 N on 18 % of
+the policy steps of solo12_adaptive walking onto the stairs, 2.4 % on 0.05 m cells, 0.6 % with
+the boxes (reports/courses.md). On 0.05 m cells a riser or wall in the field alone would be a
+one-cell ramp (45 degrees for a 5 cm step): hence the boxes.
+
+Narrow passages: in `field` a corridor of width w keeps the vertices with |y| < w / 2 level
+(on 0.05 m cells: 0.32 m -> 7 vertices, the paper's code's "3 cells either side of the axis");
+in the engines its faces stand exactly at +-w / 2. Corridors narrower than the robot are
+accepted (a course may be built to be impassable) but cannot be entered:
+`make measure-widths` (solo12_description.measure --widths) prints the SOLO12's widths on
+the model the engines load; base collision box 0.219 m, thighs at least ~0.25 m apart with
+HAA turned in until the legs meet under the body, 0.326 m outside the legs (feet) with HAA
+at 0, standing feet 0.417 m apart (centres). The shipped trench is 0.32 m, the bridge 0.42 m
+(see the course files and reports/courses.md).
 """
 
 from __future__ import annotations
@@ -30,6 +57,7 @@ from solo12_description import constants as C
 
 from solo12_terrain_classifier.classes import CLASS_ID
 from solo12_terrain_classifier.heightfield import HeightField, bilinear
+from solo12_terrain_classifier.solids import Box
 
 COURSES_DIR = Path(__file__).resolve().parent / "courses"
 
@@ -66,6 +94,9 @@ SEGMENT_CLASS = {
 }
 START_LEVEL_RADIUS_M = 0.3  # the start must stand on level, flat-labelled ground this far around
 START_LEVEL_TOLERANCE_M = 1e-4
+DEFAULT_CELL_SIZE_M = 0.05  # the training terrain's grid (terrain.py)
+# Boxes reach this far below the physics field they stand in, so no seam opens between them.
+BOX_EMBED_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -88,7 +119,9 @@ class Course:
     name: str
     description: str
     path: Path
-    field: HeightField
+    field: HeightField  # sampling truth: height map, classifier, evaluation heights
+    physics_field: HeightField  # the heightfield the engines load, under `boxes`
+    boxes: tuple[Box, ...]  # vertical faces (treads, obstacles, walls, deck), engines only
     segments: tuple[CourseSegment, ...]
     width_m: float
     start_pose: tuple[float, float, float]  # x (m), y (m), yaw (rad)
@@ -193,31 +226,91 @@ def _read_segments(reader: _Reader, raw: Any) -> list[tuple[str, float, dict[str
     return segments
 
 
-# --- building the heightfield -------------------------------------------------------------------
+# --- building the fields and boxes --------------------------------------------------------------
 
 
-def _segment_heights(
+@dataclass
+class _Piece:
+    """One segment's terrain: sampling and physics heights relative to its start height, boxes."""
+
+    heights: np.ndarray
+    physics: np.ndarray
+    rise: float
+    boxes: list[Box]
+
+
+@dataclass(frozen=True)
+class _Strip:
+    """Where a segment lies in the world: its start x and height, and the strip's y edges."""
+
+    x0_m: float
+    z0_m: float
+    y_lo_m: float
+    y_hi_m: float
+
+
+def _box(x_lo: float, x_hi: float, y_lo: float, y_hi: float, z_lo: float, z_hi: float) -> Box:
+    """An axis-aligned box from its world extents."""
+    return Box(
+        (0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi), 0.5 * (z_lo + z_hi)),
+        (0.5 * (x_hi - x_lo), 0.5 * (y_hi - y_lo), 0.5 * (z_hi - z_lo)),
+    )
+
+
+def _segment_terrain(
     kind: str,
     params: dict[str, float],
     x_m: np.ndarray,
     y_m: np.ndarray,
     length_m: float,
     rng: np.random.Generator,
-) -> tuple[np.ndarray, float]:
-    """Heights relative to the segment's start height at local x (0..length), and the height it ends at."""
+    strip: _Strip,
+    cell_m: float,
+) -> _Piece:
+    """The segment at local x (0..length) and world y: heights relative to its start height."""
     shape = np.broadcast(x_m, y_m).shape
+    zeros = np.zeros(shape)
+    x0, z0, y_lo, y_hi = strip.x0_m, strip.z0_m, strip.y_lo_m, strip.y_hi_m
     if kind == "flat":
-        return np.zeros(shape), 0.0
+        return _Piece(zeros, zeros, 0.0, [])
     if kind == "incline":
-        return np.broadcast_to(params["slope"] * x_m, shape).copy(), params["slope"] * length_m
+        heights = np.broadcast_to(params["slope"] * x_m, shape).copy()
+        return _Piece(heights, heights, params["slope"] * length_m, [])
     if kind == "stairs":
-        steps = int(np.floor(length_m / params["step_width_m"] + 1e-9))
-        tread = np.minimum(np.floor(x_m / params["step_width_m"] + 1e-9) + 1.0, steps)
-        return np.broadcast_to(params["step_height_m"] * tread, shape).copy(), params["step_height_m"] * steps
+        width, step = params["step_width_m"], params["step_height_m"]
+        steps = int(np.floor(length_m / width + 1e-9))
+        tread = np.minimum(np.floor(x_m / width + 1e-9) + 1.0, steps)
+        heights = np.broadcast_to(step * tread, shape).copy()
+        base = min(0.0, step * steps)  # the flight's lowest level: no field ramp pokes out of a tread
+        boxes = [
+            _box(
+                x0 + (k - 1) * width,
+                x0 + (k * width if k < steps else length_m),
+                y_lo,
+                y_hi,
+                z0 + base - BOX_EMBED_M,
+                z0 + k * step,
+            )
+            for k in range(1, steps + 1)
+        ]
+        return _Piece(heights, np.full(shape, base), step * steps, boxes)
     if kind == "trench":
-        return np.where(np.abs(y_m) < params["width_m"] / 2, 0.0, params["wall_height_m"]) + 0 * x_m, 0.0
+        half = params["width_m"] / 2
+        heights = np.where(np.abs(y_m) < half, 0.0, params["wall_height_m"]) + 0 * x_m
+        z_lo, z_hi = z0 - BOX_EMBED_M, z0 + params["wall_height_m"]
+        walls = [
+            _box(x0, x0 + length_m, half, y_hi, z_lo, z_hi),
+            _box(x0, x0 + length_m, y_lo, -half, z_lo, z_hi),
+        ]
+        return _Piece(heights, zeros, 0.0, walls)
     if kind == "bridge":
-        return np.where(np.abs(y_m) < params["width_m"] / 2, 0.0, -params["drop_m"]) + 0 * x_m, 0.0
+        half, drop = params["width_m"] / 2, params["drop_m"]
+        heights = np.where(np.abs(y_m) < half, 0.0, -drop) + 0 * x_m
+        # The field drops between the last vertex before the segment and its first vertex: the
+        # deck reaches back over that cell, so no groove opens between the approach and the deck.
+        back = cell_m if x0 > 0.0 else 0.0
+        deck = _box(x0 - back, x0 + length_m, -half, half, z0 - drop - BOX_EMBED_M, z0)
+        return _Piece(heights, np.full(shape, -drop), 0.0, [deck])
     if kind == "rough":
         grid = params["grid_m"]
         y_min = float(np.min(y_m))
@@ -226,46 +319,91 @@ def _segment_heights(
             params["amplitude_m"],
             size=(int(length_m / grid) + 2, int((float(np.max(y_m)) - y_min) / grid) + 2),
         )
-        return bilinear(
+        heights = bilinear(
             coarse, np.broadcast_to(x_m / grid, shape), np.broadcast_to((y_m - y_min) / grid, shape)
-        ), 0.0
-    # obstacles: boxes standing on the plane, heights in [0.5, 1] x max_height_m
-    heights = np.zeros(shape)
-    y_lo, y_hi = float(np.min(y_m)), float(np.max(y_m))
-    count = int(round(params["per_m2"] * length_m * (y_hi - y_lo)))
+        )
+        return _Piece(heights, heights, 0.0, [])
+    # obstacles: boxes standing on the plane, heights in [0.5, 1] x max_height_m; the field has
+    # them at the vertices they cover, the engines as boxes cut to the segment and the strip.
+    heights = zeros.copy()
+    y_min, y_max = float(np.min(y_m)), float(np.max(y_m))
+    count = int(round(params["per_m2"] * length_m * (y_max - y_min)))
+    boxes = []
     for _ in range(count):
         sx, sy = rng.uniform(params["min_size_m"], params["max_size_m"], size=2)
-        cx, cy = rng.uniform(0.0, length_m), rng.uniform(y_lo, y_hi)
+        cx, cy = rng.uniform(0.0, length_m), rng.uniform(y_min, y_max)
         box = (np.abs(x_m - cx) <= sx / 2) & (np.abs(y_m - cy) <= sy / 2)
-        heights = np.where(box, np.maximum(heights, rng.uniform(0.5, 1.0) * params["max_height_m"]), heights)
-    return heights, 0.0
+        height = rng.uniform(0.5, 1.0) * params["max_height_m"]
+        heights = np.where(box, np.maximum(heights, height), heights)
+        x_lo, x_hi = max(cx - sx / 2, 0.0), min(cx + sx / 2, length_m)
+        b_lo, b_hi = max(cy - sy / 2, y_lo), min(cy + sy / 2, y_hi)
+        if x_hi > x_lo and b_hi > b_lo:
+            boxes.append(_box(x0 + x_lo, x0 + x_hi, b_lo, b_hi, z0 - BOX_EMBED_M, z0 + height))
+    return _Piece(heights, zeros, 0.0, boxes)
 
 
-def _build_field(
+def _landing(before: np.ndarray, first: np.ndarray, y: np.ndarray, strip: _Strip, cell_m: float) -> list[Box]:
+    """Boxes at the start height over the last cell before a descending flight, where the physics
+    field drops from the approach (`before`, the vertex row before the flight) to the flight's
+    base (`first`, its first row): without them a groove one cell wide would open at the top of
+    the first riser. Only where the approach is higher than the base (not beside a bridge's drop)."""
+    higher = before > first + 1e-6
+    boxes = []
+    edges = np.flatnonzero(np.diff(np.r_[0, higher.astype(np.int8), 0]))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        y_lo = max(float(y[start]) - cell_m / 2, strip.y_lo_m)
+        y_hi = min(float(y[stop - 1]) + cell_m / 2, strip.y_hi_m)
+        z_lo = float(np.min(first[start:stop])) - BOX_EMBED_M
+        boxes.append(_box(strip.x0_m - cell_m, strip.x0_m, y_lo, y_hi, z_lo, strip.z0_m))
+    return boxes
+
+
+def _build_fields(
     segments: list[tuple[str, float, dict[str, float]]], width_m: float, cell_m: float, seed: int
-) -> tuple[HeightField, tuple[CourseSegment, ...]]:
+) -> tuple[HeightField, HeightField, tuple[Box, ...], tuple[CourseSegment, ...]]:
+    """(sampling field, physics field, boxes, segments) of a course."""
     length_m = sum(length for _, length, _ in segments)
     nx = int(round(length_m / cell_m)) + 1
     ny = int(round(width_m / cell_m)) + 1
     x = np.arange(nx) * cell_m
     y = (np.arange(ny) - (ny - 1) / 2) * cell_m
     heights = np.zeros((nx, ny))
+    physics = np.zeros((nx, ny))
     labels = np.zeros((nx, ny), dtype=np.uint8)
+    boxes: list[Box] = []
     built = []
     x0, z0 = 0.0, 0.0
     seeds = np.random.SeedSequence(seed).spawn(len(segments))
     for k, (kind, length, params) in enumerate(segments):
         last = k == len(segments) - 1
         rows = (x >= x0 - 1e-9) & ((x < x0 + length - 1e-9) | last)
-        local_x = (x[rows] - x0)[:, None]
-        rel, rise = _segment_heights(
-            kind, params, local_x, y[None, :], length, np.random.default_rng(seeds[k])
+        first_row = int(np.argmax(rows))
+        strip = _Strip(x0, z0, float(y[0]), float(y[-1]))
+        piece = _segment_terrain(
+            kind,
+            params,
+            (x[rows] - x0)[:, None],
+            y[None, :],
+            length,
+            np.random.default_rng(seeds[k]),
+            strip,
+            cell_m,
         )
-        heights[rows] = z0 + rel
+        heights[rows] = z0 + piece.heights
+        physics[rows] = z0 + piece.physics
         labels[rows] = CLASS_ID[SEGMENT_CLASS[kind]]
+        boxes.extend(piece.boxes)
+        if kind == "stairs" and params["step_height_m"] < 0 and first_row > 0:
+            boxes.extend(_landing(physics[first_row - 1], physics[first_row], y, strip, cell_m))
         built.append(CourseSegment(kind, x0, x0 + length, dict(params)))
-        x0, z0 = x0 + length, z0 + rise
-    return HeightField(heights.astype(np.float32), cell_m, (0.0, float(y[0])), labels), tuple(built)
+        x0, z0 = x0 + length, z0 + piece.rise
+    origin = (0.0, float(y[0]))
+    return (
+        HeightField(heights.astype(np.float32), cell_m, origin, labels),
+        HeightField(physics.astype(np.float32), cell_m, origin, labels),
+        tuple(boxes),
+        tuple(built),
+    )
 
 
 # --- public API -----------------------------------------------------------------------------------
@@ -322,10 +460,16 @@ def load_course(name_or_path: str | Path) -> Course:
     reader.positive(top["width_m"], "width_m")
     reader.positive(top["time_limit_s"], "time_limit_s")
     reader.positive(goal["radius_m"], "goal.radius_m")
-    cell_m = top.get("cell_size_m", 0.02)
+    cell_m = top.get("cell_size_m", DEFAULT_CELL_SIZE_M)
     reader.positive(cell_m, "cell_size_m")
     segments = _read_segments(reader, top["segments"])
-    field, built = _build_field(segments, top["width_m"], cell_m, top.get("seed", 0))
+    for k, (kind, _, params) in enumerate(segments):
+        if "width_m" in params and params["width_m"] >= top["width_m"]:
+            reader.fail(
+                f"'segments[{k}].width_m' = {params['width_m']} leaves no {kind} sides on a strip "
+                f"{top['width_m']} m wide"
+            )
+    field, physics_field, boxes, built = _build_fields(segments, top["width_m"], cell_m, top.get("seed", 0))
 
     start_xy = (start["x_m"], start["y_m"])
     if not (field.contains(*start_xy) and field.contains(goal["x_m"], goal["y_m"])):
@@ -346,6 +490,8 @@ def load_course(name_or_path: str | Path) -> Course:
         description=top["description"],
         path=path,
         field=field,
+        physics_field=physics_field,
+        boxes=boxes,
         segments=built,
         width_m=top["width_m"],
         start_pose=(start["x_m"], start["y_m"], start["yaw_rad"]),

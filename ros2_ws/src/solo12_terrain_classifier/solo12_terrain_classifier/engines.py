@@ -17,14 +17,22 @@ Inside a grid cell both engines triangulate along one diagonal while
 height_at is bilinear: they agree exactly at vertices and wherever a cell's
 four corners are coplanar (flat ground, planar slopes, stair treads), and
 differ by at most a quarter of the cell's twist |h00 + h11 - h10 - h01| elsewhere.
+
+A course (courses.py) loads as its `physics_field` plus its `boxes` (solids.Box: stair treads,
+obstacles, trench walls, bridge decks): `add_course_to_mjspec` / `load_course_pybullet`, or
+`add_ground_to_mjspec` / `load_ground_pybullet` for any field and boxes. The course's `field`
+is the sampling truth (height map, classifier) and is not loaded.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 
 from solo12_terrain_classifier.heightfield import HeightField
+from solo12_terrain_classifier.solids import Box, add_boxes_to_mjspec, load_boxes_pybullet
 
 MIN_ELEVATION_RANGE_M = 1e-3  # MuJoCo needs size_z > 0 even for a level field
 DEFAULT_BASE_THICKNESS_M = 1.0
@@ -101,6 +109,45 @@ def load_heightfield_pybullet(
     if lateral_friction is not None:
         pybullet.changeDynamics(body, -1, lateralFriction=lateral_friction, physicsClientId=client_id)
     return body
+
+
+def add_ground_to_mjspec(
+    spec: mujoco.MjSpec,
+    field: HeightField,
+    boxes: Sequence[Box] = (),
+    name: str = "terrain",
+    ground_contacts: bool = True,
+) -> list[str]:
+    """The field as hfield geom `name` and the boxes as world geoms `<name>_box_<k>`; returns
+    the ground geom names. ground_contacts: solo12_description.mujoco_model.use_ground_contacts
+    on all of them, the training's heightfield contact settings (no no-slip pass, the ground's
+    solref, friction and condim decide), so a foot meets a tread box as it meets the field."""
+    add_heightfield_to_mjspec(spec, field, name=name)
+    names = [name, *add_boxes_to_mjspec(spec, boxes, name_prefix=f"{name}_box")]
+    if ground_contacts:
+        from solo12_description import mujoco_model
+
+        mujoco_model.use_ground_contacts(spec, names)
+    return names
+
+
+def add_course_to_mjspec(spec: mujoco.MjSpec, course, name: str = "terrain", ground_contacts: bool = True):
+    """A course's physics ground (physics_field + boxes) in the spec; see add_ground_to_mjspec."""
+    return add_ground_to_mjspec(spec, course.physics_field, course.boxes, name, ground_contacts)
+
+
+def load_ground_pybullet(
+    client_id: int, field: HeightField, boxes: Sequence[Box] = (), lateral_friction: float | None = None
+) -> list[int]:
+    """The field as a heightfield body and each box as a static body; returns their body ids,
+    the heightfield's first."""
+    ground = load_heightfield_pybullet(client_id, field, lateral_friction=lateral_friction)
+    return [ground, *load_boxes_pybullet(client_id, boxes, lateral_friction=lateral_friction)]
+
+
+def load_course_pybullet(client_id: int, course, lateral_friction: float | None = None) -> list[int]:
+    """A course's physics ground (physics_field + boxes) in PyBullet; see load_ground_pybullet."""
+    return load_ground_pybullet(client_id, course.physics_field, course.boxes, lateral_friction)
 
 
 def mujoco_ray_heights(

@@ -6,9 +6,12 @@ cells. Stair treads, trench walls and bridge decks are therefore also boxes stan
 heightfield, with vertical faces where the terrain has them.
 
 The HeightField stays what the height-map sampler and the classifier read (the policy's
-height map is a 5 cm scan either way); the boxes exist in the physics engines only. A box agrees
-with the field it stands in: the physics surface max(field, boxes) equals the field at every
-vertex more than one cell (diagonally: sqrt(2) cells) away from a vertical face of a box.
+height map is a 5 cm scan either way); the boxes exist in the physics engines only, standing in
+a physics field that may be lowered under them (courses.py: `field` for sampling,
+`physics_field` + `boxes` for the engines). The boxes agree with the sampling field: the
+physics surface max(physics field, boxes) equals the sampling field at every vertex more than
+one cell (diagonally: sqrt(2) cells) away from a vertical face of a box, i.e. where
+`near_faces(boxes, x, y, cell)` is False.
 """
 
 from __future__ import annotations
@@ -58,6 +61,26 @@ class Box:
         hx, hy, _ = self.half_size_m
         return (np.abs(local_x) <= hx + 1e-9) & (np.abs(local_y) <= hy + 1e-9)
 
+    def face_distance_m(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> np.ndarray:
+        """Chebyshev distance (in the box's frame) of world points (x, y) to the box's side faces:
+        a vertex at distance d > cell has no face within its grid cells, diagonals included."""
+        dx = np.asarray(x_m, dtype=np.float64) - self.center_m[0]
+        dy = np.asarray(y_m, dtype=np.float64) - self.center_m[1]
+        c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
+        out_x = np.abs(c * dx + s * dy) - self.half_size_m[0]  # > 0 outside along the box's x
+        out_y = np.abs(-s * dx + c * dy) - self.half_size_m[1]
+        outside = (out_x > 0.0) | (out_y > 0.0)
+        return np.where(outside, np.maximum(out_x, out_y), np.minimum(-out_x, -out_y))
+
+
+def near_faces(boxes: Sequence[Box], x_m: np.ndarray, y_m: np.ndarray, distance_m: float) -> np.ndarray:
+    """True where world points (x, y) lie within distance_m (Chebyshev) of any box's side face:
+    the vertices the invariant max(field, boxes) == sampling field does not cover."""
+    near = np.zeros(np.broadcast(np.asarray(x_m), np.asarray(y_m)).shape, dtype=bool)
+    for box in boxes:
+        near |= box.face_distance_m(x_m, y_m) <= distance_m + 1e-9
+    return near
+
 
 def surface_height(field_heights_m: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, boxes: Sequence[Box]):
     """max(field, box tops) at points (x, y): the physics surface, given the field's heights there."""
@@ -92,7 +115,9 @@ def add_boxes_to_mjspec(spec, boxes: Sequence[Box], name_prefix: str = "terrain_
     return names
 
 
-def load_boxes_pybullet(client_id: int, boxes: Sequence[Box], lateral_friction: float | None = None) -> list[int]:
+def load_boxes_pybullet(
+    client_id: int, boxes: Sequence[Box], lateral_friction: float | None = None
+) -> list[int]:
     """One static PyBullet body per box; returns their body ids."""
     import pybullet
 

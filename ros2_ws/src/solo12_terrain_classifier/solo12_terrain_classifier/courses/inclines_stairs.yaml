@@ -3,6 +3,7 @@
 name: inclines_stairs
 description: Ramp up and down (slope 0.15, 0.3 m rise), then stairs up and down (5 x 0.05 m, 0.3 m treads).
 width_m: 4.0
+cell_size_m: 0.05  # the training grid; risers and obstacles are boxes (courses.py, reports/courses.md)
 start_pose: {x_m: 1.0, y_m: 0.0, yaw_rad: 0.0}
 goal: {x_m: 13.0, y_m: 0.0, radius_m: 0.75}
 time_limit_s: 40.0
