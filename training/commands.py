@@ -7,9 +7,13 @@ all, so standing still and turning in place are practised too (uniform Table V d
 planar command of ~4 % of envs).
 
 Envs on trench and bridge tiles face one of the eight radial corridors (their spawn yaw, quantised
-to 45 degrees) and are sent forward along it: heading mode on that heading, vx in
-corridor_vx_mps, no sideways command. With random Table V commands only ~11 % of them pointed
-within 10 degrees of the corridor, and almost none ever entered one.
+to 45 degrees) and are sent forward along it: heading mode, vx in corridor_vx_mps, no sideways
+command. Their heading target aims at the corridor's axis corridor_lookahead_m ahead
+(`corridor_heading_target`), the way the Table IV evaluator steers along a course line
+(evaluation/protocol.py), so a robot off the axis is steered back to the middle. With random
+Table V commands only ~11 % of them pointed within 10 degrees of the corridor and almost none
+entered one; with the corridor's heading alone, robots that drifted 0.1 m off the axis on the
+hub hit the corridor's mouth with the base.
 """
 
 from dataclasses import dataclass
@@ -32,10 +36,19 @@ class CommandRanges:
     zero_below_mps: float = 0.2  # planar commands with a smaller norm become 0
     turn_in_place_probability: float = 0.1  # planar command 0, yaw command kept
     corridor_vx_mps: tuple[float, float] = (0.3, 0.8)  # forward along a trench/bridge corridor
+    corridor_lookahead_m: float = 1.0  # aim this far ahead on the corridor axis (the evaluator's)
 
 
 def wrap_to_pi(angle_rad: np.ndarray) -> np.ndarray:
     return (angle_rad + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def corridor_heading_target(
+    axis_heading_rad: np.ndarray, lateral_offset_m: np.ndarray, lookahead_m: float
+) -> np.ndarray:
+    """Heading towards the point of the corridor axis lookahead_m ahead of a robot that stands
+    lateral_offset_m to the left of the axis (negative: right)."""
+    return wrap_to_pi(axis_heading_rad - np.arctan2(lateral_offset_m, lookahead_m))
 
 
 class CommandSampler:

@@ -25,7 +25,7 @@ from training.backend import (
     add_contact_sensors,
     disable_self_collisions,
 )
-from training.commands import CommandSampler
+from training.commands import CommandSampler, corridor_heading_target
 from training.kinematics import quat_wxyz_to_rpy, rotate_world_to_base
 from training.randomisation import PushSchedule, make_model_variants
 from training.reward_terms import RewardState
@@ -136,6 +136,7 @@ class Solo12Env(VecEnv):
         self._lived_steps += 1
 
         rpy = quat_wxyz_to_rpy(res.qpos[:, 3:7])
+        self._steer_along_corridors(res.qpos[:, :2])
         self.commands.update_heading_yaw_rate(rpy[:, 2])
         non_finite = ~(np.all(np.isfinite(res.qpos), axis=1) & np.all(np.isfinite(res.qvel), axis=1))
         terminated = res.base_contact | (np.abs(rpy[:, 0]) > self.cfg.terminate_roll_rad) | non_finite
@@ -252,6 +253,17 @@ class Solo12Env(VecEnv):
         self._reset_envs(np.arange(self.num_envs))
         self.last_step = self.backend.step(self.q_target)
         self._obs = self._observe()
+
+    def _steer_along_corridors(self, base_xy_m: np.ndarray) -> None:
+        """Heading targets of trench/bridge envs: back to their corridor's axis (commands.py)."""
+        ids = np.flatnonzero(np.isfinite(self.corridor_heading_rad))
+        if len(ids) == 0:
+            return
+        axis = self.corridor_heading_rad[ids]
+        offset = base_xy_m[ids] - self.curriculum.tile_centres(ids)
+        lateral = -np.sin(axis) * offset[:, 0] + np.cos(axis) * offset[:, 1]
+        lookahead = self.cfg.commands.corridor_lookahead_m
+        self.commands.heading_target_rad[ids] = corridor_heading_target(axis, lateral, lookahead)
 
     def _finish_terrain_episodes(self, done_ids: np.ndarray, res: StepResult, fell: np.ndarray) -> dict:
         """Curriculum verdicts on finished episodes, moves up/down, and their per-type log values."""
