@@ -1,12 +1,13 @@
 """Table IV attempts in MuJoCo: every attempt of a row as one env of one batch, on the course.
 
 Reuses the training sidecar's pieces so the policy sees in evaluation exactly what it saw in
-training: the SOLO12 MuJoCo model on the course's ground (the floor plane for a level course,
-else the course's HeightField as an hfield via solo12_terrain_classifier.engines), the
-rollout backend (training.backend: PD position actuators, `decimation` physics steps per
-policy step), the observation builder of the
-training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
-shared height-map sampler. No observation noise, pushes or friction randomisation: the
+training: the SOLO12 MuJoCo model with the training's collision geometry (primitives) on the
+course's ground (the floor plane for a level course without boxes, else the course's physics
+heightfield and its boxes, the treads, walls and decks with vertical faces, via
+solo12_terrain_classifier.engines.add_course_to_mjspec), the rollout backend (training.backend:
+PD position actuators, `decimation` physics steps per policy step), the observation builder of
+the training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
+shared height-map sampler on the course's sampled field. No observation noise, pushes or friction randomisation: the
 paper's evaluation measures the policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
