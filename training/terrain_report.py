@@ -1,10 +1,11 @@
-"""`python -m training.terrain_report logs/<task>/<run>`: the terrain diagnostics of a training run.
+"""`python -m training.terrain_report logs/<task>/<run> [<run> ...]`: a training run's terrain diagnostics.
 
 Reads the run's TensorBoard events (the Terrain/<type>/... scalars training/env.py logs, see
 training/terrain_diagnostics.py) and prints, per terrain type, the mean row (level) and the
 shares of finished episodes that moved up, moved down, fell, and on trench/bridge tiles entered
 and passed a corridor, plus the classifier's label rate, each averaged over windows of
---window iterations. Use it to decide whether a recipe works before spending hours on it.
+--window iterations. Several run directories (the legs of a resumed run) read as one run. Use it
+to decide whether a recipe works before spending hours on it.
 Last line: `iterations=... <type>_level=... trench_entered=... bridge_entered=...` of the last window.
 """
 
@@ -20,7 +21,7 @@ KEYS = ("level", "moved_up", "moved_down", "fell", "entered", "passed", "label_r
 
 
 def read_terrain_scalars(run_dir: Path) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """{type: {key: (iterations, values)}} of the run's Terrain/<type>/<key> scalars."""
+    """{type: {key: (iterations, values)}} of one run directory's Terrain/<type>/<key> scalars."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     if not any(Path(run_dir).glob("events.out.tfevents.*")):
@@ -39,10 +40,28 @@ def read_terrain_scalars(run_dir: Path) -> dict[str, dict[str, tuple[np.ndarray,
     return dict(out)
 
 
-def window_means(series: tuple[np.ndarray, np.ndarray], window: int, last_iteration: int) -> list[float]:
+def read_runs(run_dirs: list[Path]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """read_terrain_scalars of several legs of one run, joined in iteration order."""
+    joined: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(lambda: ([], [])))
+    for run_dir in run_dirs:
+        for kind, per_key in read_terrain_scalars(run_dir).items():
+            for key, (steps, values) in per_key.items():
+                joined[kind][key][0].append(steps)
+                joined[kind][key][1].append(values)
+    out = {}
+    for kind, per_key in joined.items():
+        out[kind] = {}
+        for key, (steps, values) in per_key.items():
+            steps, values = np.concatenate(steps), np.concatenate(values)
+            order = np.argsort(steps, kind="stable")
+            out[kind][key] = (steps[order], values[order])
+    return out
+
+
+def window_means(series: tuple[np.ndarray, np.ndarray], window: int, first: int, last: int) -> list[float]:
     steps, values = series
     means = []
-    for start in range(0, last_iteration + 1, window):
+    for start in range(first, last + 1, window):
         inside = (steps >= start) & (steps < start + window)
         means.append(float(values[inside].mean()) if inside.any() else float("nan"))
     return means
@@ -50,24 +69,27 @@ def window_means(series: tuple[np.ndarray, np.ndarray], window: int, last_iterat
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run_dir", type=Path, help="logs/<task>/<run> of a training run")
+    p.add_argument("run_dirs", type=Path, nargs="+", help="logs/<task>/<run> of a run (its legs, in order)")
     p.add_argument("--window", type=int, default=50, help="iterations per averaged window")
     args = p.parse_args()
     if args.window < 1:
         raise SystemExit("--window must be >= 1")
-    scalars = read_terrain_scalars(args.run_dir)
+    scalars = read_runs(args.run_dirs)
     if not scalars:
-        raise SystemExit(f"{args.run_dir}: no Terrain/ scalars (a terrain task run of this code?)")
-    last = int(max(steps.max() for per_type in scalars.values() for steps, _ in per_type.values()))
-    starts = list(range(0, last + 1, args.window))
-    print(f"run={args.run_dir} iterations=0..{last} window={args.window}")
+        raise SystemExit(f"{args.run_dirs}: no Terrain/ scalars (a terrain task run of this code?)")
+    all_steps = [steps for per_type in scalars.values() for steps, _ in per_type.values()]
+    first = int(min(steps.min() for steps in all_steps))
+    last = int(max(steps.max() for steps in all_steps))
+    starts = list(range(first, last + 1, args.window))
+    runs = " ".join(str(r) for r in args.run_dirs)
+    print(f"run={runs} iterations={first}..{last} window={args.window}")
     print(f"{'type':<18} {'key':<11} " + " ".join(f"{s:>6d}" for s in starts))
     final = {}
     for kind in sorted(scalars):
         for key in KEYS:
             if key not in scalars[kind]:
                 continue
-            means = window_means(scalars[kind][key], args.window, last)
+            means = window_means(scalars[kind][key], args.window, first, last)
             print(f"{kind:<18} {key:<11} " + " ".join(f"{m:6.2f}" for m in means))
             final[f"{kind}_{key}"] = means[-1]
     summary = [f"iterations={last + 1}"]
