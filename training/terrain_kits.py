@@ -1,9 +1,10 @@
 """Movable terrain boxes: every env carries the boxes of its own tile (MuJoCo mocap bodies).
 
 Stair treads, trench wall liners and bridge decks are boxes (solo12_terrain_classifier.solids),
-a set per tile. As static geoms, the ~1,000 boxes of the 10 x 20 matrix would be paid for by
-every env at every physics step (geom kinematics, broad phase: measured +33 % step time for 800
-boxes). Instead the model holds one *kit* per terrain type that has boxes, made of mocap bodies,
+a set per tile. As static geoms, the 2,080 boxes of the 10 x 20 matrix would be paid for by
+every env at every physics step (geom kinematics, broad phase: one mj_step 56 us instead of
+23 us for the heightfield alone; the kits: 28 us; training/README.md). Instead the model holds
+one *kit* per terrain type that has boxes, made of mocap bodies,
 and each env moves its own tile's kit into place at every reset and keeps the other kits
 parked under the terrain. mocap_pos lives in mjData, so each env's world has its own kit
 placement; rollout sets it every physics step from the control vector (control_spec with
