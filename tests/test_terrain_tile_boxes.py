@@ -94,8 +94,23 @@ def test_every_row_has_the_same_boxes_but_their_places(type_name):
     assert len(shapes) == 1
 
 
+@pytest.mark.parametrize("difficulty", [0.0, 0.9])
+def test_raised_obstacles_are_boxes_with_faces_halfway_between_vertices(difficulty):
+    tile = build_tile("discrete_obstacles", difficulty, np.random.default_rng(2))
+    x, y = _tile_grid(8.0, CELL_M)
+    assert len(tile.boxes) > 10
+    # The physics surface is the sampled field at every vertex (no vertex on a face), the field
+    # under a box is the level ground, and holes stay in the field.
+    surface = surface_height(tile.physics_heights_m, x, y, tile.boxes)
+    np.testing.assert_allclose(surface, tile.heights_m, atol=1e-6)
+    assert np.all(tile.physics_heights_m <= 0.0) and np.any(tile.physics_heights_m < 0.0)
+    for box in tile.boxes[:10]:
+        edge = box.center_m[0] + box.half_size_m[0]  # a face, halfway between two vertices
+        assert (edge / CELL_M) % 1.0 == pytest.approx(0.5, abs=1e-6)
+
+
 def test_other_tiles_have_no_boxes_and_one_field():
-    for type_name in ("flat", "smooth_slope", "rough_slope", "discrete_obstacles", "stepping_stones"):
+    for type_name in ("flat", "smooth_slope", "rough_slope", "stepping_stones"):
         tile = build_tile(type_name, 0.5, np.random.default_rng(1))
         assert tile.boxes == ()
         np.testing.assert_array_equal(tile.physics_heights_m, tile.heights_m)

@@ -84,6 +84,21 @@ def test_each_env_has_its_own_kit_placement():
         backend.set_mocap_pos(np.array([0, 1]), np.zeros((1, 1, 3)))
 
 
+def test_discrete_obstacles_are_static_boxes_in_their_envs_models_only(matrix_terrain):
+    assert matrix_terrain.model_families == ("kits", "discrete_obstacles")
+    types = matrix_terrain.matrix.tile_types[0]
+    families = matrix_terrain.families_of(np.arange(20))
+    assert np.array_equal(families == 1, types == "discrete_obstacles")
+    counts = []
+    for family in matrix_terrain.model_families:
+        spec = mujoco_model.build_spec(floor=False, collision_model="primitives")
+        matrix_terrain.attach_to_spec(spec, family)
+        counts.append(spec.compile().ngeom)
+    obstacle_cols = np.flatnonzero(types == "discrete_obstacles")
+    boxes = sum(len(row[c]) for row in matrix_terrain.matrix.tile_boxes for c in obstacle_cols)
+    assert counts[1] - counts[0] == boxes > 100
+
+
 def test_a_type_whose_tiles_differ_in_boxes_is_refused():
     matrix = generate_terrain_matrix(rows=2, cols=20, seed=0)
     boxes = [list(row) for row in matrix.tile_boxes]
@@ -91,3 +106,29 @@ def test_a_type_whose_tiles_differ_in_boxes_is_refused():
     boxes[1][col] = boxes[1][col][:-1]
     with pytest.raises(ValueError, match="stairs_down tiles differ"):
         TerrainKits(matrix.tile_types, tuple(tuple(r) for r in boxes))
+
+
+def test_envs_on_models_of_another_layout_step_like_a_backend_of_their_own():
+    # Model B has an extra static box far away: same size signature, another MjData layout.
+    def model(extra_box: bool):
+        spec = mujoco_model.build_spec(floor=True, collision_model="primitives")
+        if extra_box:
+            box = mujoco.mjtGeom.mjGEOM_BOX
+            spec.worldbody.add_geom(type=box, size=[0.1, 0.1, 0.1], pos=[50.0, 0.0, 0.1])
+        add_contact_sensors(spec)
+        m = spec.compile()
+        disable_self_collisions(m)
+        return m
+
+    a, b = model(False), model(True)
+    mixed = MujocoRolloutBackend([a, b], 4, decimation=2, nthread=2)
+    mixed.set_model_variant(np.array([1, 3]), np.array([1, 1]))
+    alone = MujocoRolloutBackend([b], 2, decimation=2, nthread=1)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        targets = C.NOMINAL_JOINT_POS + rng.normal(0.0, 0.3, (4, 12))
+        res_mixed = mixed.step(targets)
+        res_alone = alone.step(targets[[1, 3]])
+    np.testing.assert_allclose(res_mixed.qpos[[1, 3]], res_alone.qpos, atol=1e-9)
+    mixed.close()
+    alone.close()

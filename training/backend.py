@@ -82,8 +82,18 @@ def disable_self_collisions(model: mujoco.MjModel) -> None:
     model.geom_conaffinity[:] = np.where(world, 1, 0)
 
 
+def _layout(model: mujoco.MjModel) -> tuple[int, ...]:
+    """What an MjData's memory layout depends on, beyond the size signature all variants share."""
+    return (model.nbody, model.ngeom, model.nmocap, model.nhfield, model.nhfielddata, model.nmesh)
+
+
 class MujocoRolloutBackend:
-    """CPU backend: `models` are variants (friction, mass) of one model, each env uses one of them."""
+    """CPU backend: `models` are variants (friction, mass; terrain model families, see
+    terrain_curriculum.MatrixTerrain) of one robot model, each env uses one of them.
+
+    rollout needs its MjData to match the models it steps, so envs whose models differ in
+    layout (a family with extra static geoms) are stepped in one rollout call per layout.
+    """
 
     def __init__(
         self, models: list[mujoco.MjModel], num_envs: int, decimation: int, nthread: int = 2
@@ -99,7 +109,14 @@ class MujocoRolloutBackend:
         self.physics_dt_s = float(models[0].opt.timestep)
         self.nthread = nthread
         m = models[0]
-        self._datas = [mujoco.MjData(m) for _ in range(max(1, nthread))]
+        self._layouts = [_layout(model) for model in models]
+        first_of_layout = {}
+        for model, layout in zip(models, self._layouts, strict=True):
+            first_of_layout.setdefault(layout, model)
+        self._datas = {
+            layout: [mujoco.MjData(model) for _ in range(max(1, nthread))]
+            for layout, model in first_of_layout.items()
+        }
         self._rollout = rollout.Rollout(nthread=nthread)
         self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
         data = mujoco.MjData(m)
@@ -119,7 +136,7 @@ class MujocoRolloutBackend:
         mocap_bodies = np.argsort(np.where(m.body_mocapid >= 0, m.body_mocapid, m.nbody))[: m.nmocap]
         self._ctrl[:, :, m.nu :] = m.body_pos[mocap_bodies].ravel()
         self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
-        self._env_models = [models[0]] * num_envs
+        self.set_model_variant(np.arange(num_envs), np.zeros(num_envs, dtype=np.int64))
         s = mujoco_model.sensor_slices(m)
         self._foot_pos = [s[f + "_pos"] for f in C.FOOT_NAMES]
         self._foot_vel = [s[f + "_vel"] for f in C.FOOT_NAMES]
@@ -140,6 +157,17 @@ class MujocoRolloutBackend:
     def set_model_variant(self, env_ids: np.ndarray, variant_ids: np.ndarray) -> None:
         self.variant_of_env[env_ids] = variant_ids
         self._env_models = [self.models[v] for v in self.variant_of_env]
+        env_layouts = [self._layouts[v] for v in self.variant_of_env]
+        self._groups = []  # (MjData per thread, env ids, their models, output arrays)
+        for layout in dict.fromkeys(env_layouts):
+            ids = np.array([i for i, lay in enumerate(env_layouts) if lay == layout], dtype=np.int64)
+            outputs = (self._out_state, self._out_sensor)
+            if len(ids) < self.num_envs:
+                outputs = (
+                    np.zeros((len(ids), *self._out_state.shape[1:])),
+                    np.zeros((len(ids), *self._out_sensor.shape[1:])),
+                )
+            self._groups.append((self._datas[layout], ids, [self._env_models[i] for i in ids], outputs))
 
     def set_mocap_pos(self, env_ids: np.ndarray, positions_m: np.ndarray) -> None:
         """(n, nmocap, 3) world positions of the mocap bodies in envs env_ids, from the next step on."""
@@ -151,18 +179,23 @@ class MujocoRolloutBackend:
 
     def step(self, joint_targets_rad: np.ndarray) -> StepResult:
         self._ctrl[:, :, : self.nu] = joint_targets_rad[:, None, :]
-        # skip_checks: the Python-side checks over a 1000-model list cost ~40 % of the step.
-        self._rollout.rollout(
-            self._env_models,
-            self._datas,
-            self.state,
-            self._ctrl,
-            control_spec=self._control_spec,
-            nstep=self.decimation,
-            skip_checks=True,
-            state=self._out_state,
-            sensordata=self._out_sensor,
-        )
+        for datas, ids, models, (out_state, out_sensor) in self._groups:
+            whole = len(ids) == self.num_envs
+            # skip_checks: the Python-side checks over a 1000-model list cost ~40 % of the step.
+            self._rollout.rollout(
+                models,
+                datas,
+                self.state if whole else self.state[ids],
+                self._ctrl if whole else self._ctrl[ids],
+                control_spec=self._control_spec,
+                nstep=self.decimation,
+                skip_checks=True,
+                state=out_state,
+                sensordata=out_sensor,
+            )
+            if not whole:
+                self._out_state[ids] = out_state
+                self._out_sensor[ids] = out_sensor
         self.state[:] = self._out_state[:, -1]
         last = self._out_sensor[:, -1]
         contacts = self._out_sensor[:, :, self._contact].max(axis=1) > 0.5

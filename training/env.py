@@ -61,17 +61,24 @@ class Solo12Env(VecEnv):
         self.terrain = make_terrain(cfg.terrain, self.rng)
         self.curriculum = TerrainCurriculum(self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s)
         if backend is None:
-            spec = mujoco_model.build_spec(
-                floor=self.terrain.has_plane, timestep_s=cfg.physics_dt_s, collision_model=cfg.collision_model
-            )
-            self.terrain.attach_to_spec(spec)
-            add_contact_sensors(spec)
-            model = spec.compile()
-            disable_self_collisions(model)
-            variants = make_model_variants(model, cfg.randomisation, self.rng)
+            # One model per terrain model family (the static boxes of discrete-obstacle tiles are
+            # only in their envs' models), each with its friction variants.
+            variants = []
+            for family in self.terrain.model_families:
+                spec = mujoco_model.build_spec(
+                    floor=self.terrain.has_plane,
+                    timestep_s=cfg.physics_dt_s,
+                    collision_model=cfg.collision_model,
+                )
+                self.terrain.attach_to_spec(spec, family)
+                add_contact_sensors(spec)
+                model = spec.compile()
+                disable_self_collisions(model)
+                variants += make_model_variants(model, cfg.randomisation, self.rng)
             backend = MujocoRolloutBackend(variants, cfg.num_envs, cfg.decimation, cfg.nthread)
         self.backend = backend
-        self.num_variants = len(getattr(backend, "models", [None]))
+        families = len(self.terrain.model_families)
+        self.variants_per_family = max(1, len(getattr(backend, "models", [None])) // families)
         self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng)
         self.resample_steps = max(1, int(round(cfg.commands.resample_period_s / self.dt_s)))
         self.pushes = PushSchedule(cfg.randomisation, self.dt_s, self.rng)
@@ -302,8 +309,10 @@ class Solo12Env(VecEnv):
         qvel = np.zeros((n, 18))
         qvel[:, :3] = self.rng.uniform(-0.3, 0.3, (n, 3))
         self.backend.set_state(env_ids, qpos, qvel)
-        if self.num_variants > 1:
-            self.backend.set_model_variant(env_ids, self.rng.integers(0, self.num_variants, n))
+        per_family = self.variants_per_family
+        if per_family > 1 or len(self.terrain.model_families) > 1:
+            family = self.terrain.families_of(self.curriculum.cols[env_ids])
+            self.backend.set_model_variant(env_ids, family * per_family + self.rng.integers(0, per_family, n))
         self._episode_step[env_ids] = 0
         self._lived_steps[env_ids] = 0
         self.episodes.reset(env_ids)

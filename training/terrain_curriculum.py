@@ -18,6 +18,7 @@ from solo12_terrain_classifier import terrain as terrain_gen
 from solo12_terrain_classifier.classes import CLASS_ID
 from solo12_terrain_classifier.classifier import make_classifier
 from solo12_terrain_classifier.heightmap import HeightMapSampler
+from solo12_terrain_classifier.solids import add_boxes_to_mjspec
 
 from training.terrain_kits import TerrainKits
 
@@ -38,9 +39,13 @@ class FlatTerrain:
     is_flat = True
     has_plane = True  # build_spec(floor=True)
     rows = 1
+    model_families = ("kits",)  # one model (and its friction variants) for every env
 
-    def attach_to_spec(self, spec) -> None:
+    def attach_to_spec(self, spec, family: str = "kits") -> None:
         pass  # build_spec(floor=True) already has the plane
+
+    def families_of(self, cols: np.ndarray) -> np.ndarray:
+        return np.zeros(len(cols), dtype=np.int64)
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
         """Bases past the edge of the ground (none: the plane is infinite)."""
@@ -68,7 +73,7 @@ class LevelHeightfieldTerrain(FlatTerrain):
     HALF_SIZE_M = 30.0  # > 20 s at the fastest Table V command from the origin
     CELL_SIZE_M = 0.05  # the terrain matrix's (generate_terrain_matrix default)
 
-    def attach_to_spec(self, spec) -> None:
+    def attach_to_spec(self, spec, family: str = "kits") -> None:
         from solo12_terrain_classifier import engines
         from solo12_terrain_classifier.heightfield import HeightField
 
@@ -96,13 +101,37 @@ class MatrixTerrain:
         self.sampler = HeightMapSampler(self.field)
         self.classifier = make_classifier("rule")
         self.kits = TerrainKits(self.matrix.tile_types, self.matrix.tile_boxes)
+        # Model families: "kits" for every tile, plus one per type whose boxes are each tile's
+        # own (discrete obstacles): its tiles' boxes as static geoms, in the models of its envs only.
+        column_types = self.matrix.tile_types[0]
+        kit_types = terrain_gen.ROW_INVARIANT_BOX_TYPES
+        static = [t for t in dict.fromkeys(column_types) if t not in kit_types and self._has_boxes(t)]
+        self.model_families = ("kits", *static)
+        self.family_of_column = np.array(
+            [self.model_families.index(t) if t in static else 0 for t in column_types], dtype=np.int64
+        )
 
-    def attach_to_spec(self, spec) -> None:
+    def _has_boxes(self, type_name: str) -> bool:
+        types = self.matrix.tile_types
+        return any(self.matrix.tile_boxes[r][c] for r, c in zip(*np.nonzero(types == type_name), strict=True))
+
+    def attach_to_spec(self, spec, family: str = "kits") -> None:
+        """Physics heightfield and the box kits; for a static family also its type's boxes."""
         from solo12_terrain_classifier import engines  # imported late: only the rough tasks need it
 
         engines.add_heightfield_to_mjspec(spec, self.matrix.physics_field, name=TERRAIN_GEOM)
         mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
         self.kits.add_to_spec(spec)
+        if family != "kits":
+            types = self.matrix.tile_types
+            tiles = zip(*np.nonzero(types == family), strict=True)
+            boxes = [b for r, c in tiles for b in self.matrix.tile_boxes[r][c]]
+            names = add_boxes_to_mjspec(spec, boxes, name_prefix=f"{family}_box")
+            mujoco_model.use_ground_contacts(spec, names)
+
+    def families_of(self, cols: np.ndarray) -> np.ndarray:
+        """Index into model_families of the model family envs on these columns use."""
+        return self.family_of_column[np.asarray(cols)]
 
     def kit_positions(self, levels: np.ndarray, cols: np.ndarray) -> np.ndarray:
         return self.kits.positions_for(levels, cols)

@@ -10,11 +10,13 @@ parked under the terrain. mocap_pos lives in mjData, so each env's world has its
 placement; rollout sets it every physics step from the control vector (control_spec with
 mjSTATE_MOCAP_POS).
 
-Per terrain type every tile's boxes have the same sizes and yaws (terrain.Tile), so one kit
-fits every row; boxes that keep their placement relative to each other on every tile ride one
-body (the four sides of a stair pit's ring). A robot that walks onto a neighbouring tile meets
-that tile's physics heightfield without its boxes: ramped stairs, trench corridors 7.5 cm wider
-each side, bridge decks 7.5 cm narrower each side.
+For the stair, trench and bridge types every tile's boxes have the same sizes and yaws
+(terrain.ROW_INVARIANT_BOX_TYPES), so one kit fits every row; boxes that keep their placement
+relative to each other on every tile ride one body (the four sides of a stair pit's ring). A
+robot that walks onto a neighbouring tile meets that tile's physics heightfield without its
+boxes: ramped stairs, trench corridors 7.5 cm wider each side, bridge decks 7.5 cm narrower
+each side. (The raised obstacles of discrete-obstacle tiles differ from tile to tile: they are
+static geoms in the models of those tiles' envs, terrain_curriculum.MatrixTerrain.)
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import mujoco
 import numpy as np
 from solo12_description import mujoco_model
 from solo12_terrain_classifier.solids import Box, yaw_quat_wxyz
+from solo12_terrain_classifier.terrain import ROW_INVARIANT_BOX_TYPES
 
 PARK_Z_M = -30.0  # under the heightfield's solid base: no robot ever gets there
 PARK_SPACING_M = 10.0  # parked bodies apart by more than the largest box (a pit ring, 8 m)
@@ -42,11 +45,18 @@ class KitBody:
 class TerrainKits:
     """The kits of a terrain matrix and, per tile, where every kit body goes."""
 
-    def __init__(self, tile_types: np.ndarray, tile_boxes: tuple[tuple[tuple[Box, ...], ...], ...]) -> None:
+    def __init__(
+        self,
+        tile_types: np.ndarray,
+        tile_boxes: tuple[tuple[tuple[Box, ...], ...], ...],
+        kit_types: tuple[str, ...] = ROW_INVARIANT_BOX_TYPES,
+    ) -> None:
         rows, cols = tile_types.shape
         self.bodies: list[KitBody] = []
         placements = {}  # type -> (body indices, (rows, cols, nb, 3) positions of that type's tiles)
         for type_name in dict.fromkeys(tile_types.ravel()):
+            if type_name not in kit_types:
+                continue
             tiles = [(r, c) for r in range(rows) for c in range(cols) if tile_types[r, c] == type_name]
             box_sets = [tile_boxes[r][c] for r, c in tiles]
             if not box_sets[0]:

@@ -26,8 +26,8 @@ Heights are scaled down for SOLO12 (legs ~0.16 + 0.16 m, standing base height
   code's effective trench floor; the robot's thighs are 0.27 m apart with the
   hips fully inward (`make measure-widths`), so narrower cannot be entered.
 
-Vertical faces (stair risers, trench walls, bridge edges) are boxes standing
-in the heightfield (solids.py; `build_tile` returns them with a physics
+Vertical faces (stair risers, trench walls, bridge edges, the sides of raised
+obstacles) are boxes standing in the heightfield (solids.py; `build_tile` returns them with a physics
 heightfield they agree with): on a vertex grid a 5 cm riser is a 45-degree
 ramp, and a corridor's width changes in whole cells. The field in `make_tile`
 and `TerrainMatrix.field` stays what the height-map sampler and classifier read.
@@ -88,6 +88,11 @@ STAIR_BOX_HALF_HEIGHT_M = 0.5  # taller than any stair pyramid: the box bottom i
 WALL_LINER_HALF_HEIGHT_M = 0.45  # 0.8 m wall top, bottom 0.1 m under the floor
 DECK_HALF_HEIGHT_M = 1.05  # deck top at 0, bottom under the 2 m drop
 DECK_END_OVERLAP_M = 0.1  # decks reach this far onto the level hub and outer ring
+OBSTACLE_BOX_EMBED_M = 0.05  # obstacle boxes reach this far into the ground under them
+# Types whose tiles all have the same boxes (number, sizes, yaws), only placed differently per row:
+# one movable set serves every tile (training/terrain_kits.py). A discrete-obstacle tile's boxes
+# are its own random rectangles.
+ROW_INVARIANT_BOX_TYPES = ("stairs_up", "stairs_down", "trench", "bridge")
 
 
 @dataclass(frozen=True)
@@ -172,6 +177,29 @@ def _discrete_obstacles(n: int, height_m: float, cell_size_m: float, rng: np.ran
     for (sx, sy), (wx, wy), level in zip(starts, sizes, levels, strict=True):
         heights[sx : sx + wx, sy : sy + wy] = level  # later rectangles overwrite, as upstream
     return heights
+
+
+def _raised_boxes(heights: np.ndarray, x: np.ndarray, y: np.ndarray, cell_m: float) -> list[Box]:
+    """The raised obstacles of a tile (heights > 0) as boxes: per height level, maximal runs of
+    vertices along y, merged over consecutive x rows into rectangles; each box reaches half a
+    cell past its outermost vertices, so its faces stand halfway to the neighbouring vertex."""
+    boxes = []
+    for level in np.unique(heights[heights > 0.0]):
+        mask = heights == level
+        open_runs: dict[tuple[int, int], int] = {}  # (y start, y stop) -> first x row
+        for ix in range(mask.shape[0] + 1):
+            row = mask[ix] if ix < mask.shape[0] else np.zeros(mask.shape[1], dtype=bool)
+            edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+            runs = set(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+            for run in [r for r in open_runs if r not in runs]:  # rectangles that end here
+                x0, x1 = x[open_runs.pop(run), 0], x[ix - 1, 0]
+                y0, y1 = y[0, run[0]], y[0, run[1] - 1]
+                hx, hy = (x1 - x0 + cell_m) / 2, (y1 - y0 + cell_m) / 2
+                hz = (level + OBSTACLE_BOX_EMBED_M) / 2
+                boxes.append(Box(((x0 + x1) / 2, (y0 + y1) / 2, level - hz), (hx, hy, hz)))
+            for run in runs:
+                open_runs.setdefault(run, ix)
+    return boxes
 
 
 def _stepping_stones(
@@ -275,9 +303,10 @@ class Tile:
 
     physics_heights_m and boxes together make the surface max(field, boxes), equal to heights_m
     at every vertex more than one cell (diagonally sqrt(2) cells) from a vertical face of a box.
-    Boxes are tile-local (centre vertex at x = y = 0). Per terrain type every tile has the same
-    boxes in the same order, with the same sizes and yaws; only their centres change with the
-    difficulty (so one set of movable boxes serves every row, see training/terrain_kits.py).
+    Boxes are tile-local (centre vertex at x = y = 0). For ROW_INVARIANT_BOX_TYPES every tile has
+    the same boxes in the same order, with the same sizes and yaws; only their centres change
+    with the difficulty (so one set of movable boxes serves every row, training/terrain_kits.py).
+    Discrete-obstacle tiles have their raised rectangles as boxes, each tile its own.
     """
 
     heights_m: np.ndarray  # (n, n) float32
@@ -325,6 +354,9 @@ def build_tile(
         boxes = _pyramid_boxes(p.step_height_m, half_m, cell_size_m)
     elif type_name == "discrete_obstacles":
         heights = np.where(platform, 0.0, _discrete_obstacles(n, p.obstacle_height_m, cell_size_m, rng))
+        # Raised obstacles are boxes on the level ground; the holes stay in the field.
+        boxes = _raised_boxes(heights, x, y, cell_size_m)
+        physics = np.minimum(heights, 0.0)
     elif type_name == "stepping_stones":
         level_ground = _square_radius(x, y) <= STONES_PLATFORM_SIZE_M / 2
         stones = _stepping_stones(x, y, p.stone_size_m, p.stone_gap_m, cell_size_m, rng)
