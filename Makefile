@@ -7,6 +7,7 @@ PY := $(VENV)/bin/python
 WS := ros2_ws
 INSTALL := $(WS)/install
 VENV_STAMP := $(VENV)/.requirements.stamp
+SOURCE_PTH_STAMP := $(VENV)/.source_pth.stamp
 WS_STAMP := $(INSTALL)/.colcon.stamp
 WS_SOURCES := $(shell find $(WS)/src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
 # Run a command with the colcon install sourced (ROS wheels + our packages).
@@ -17,18 +18,25 @@ TASK ?= flat
 POLICY ?= policies/solo12_flat
 # eval-terrain scores the rough bundle unless POLICY=... is given on the command line.
 TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policies/solo12_rough)
+# make sim / drive-check run policy_node's default bundle unless POLICY=... is given; make teleop
+# reads its command ranges from the same bundle.
+SIM_POLICY_ARG := $(if $(filter command line,$(origin POLICY)),--policy $(POLICY))
 SIM ?= mujoco
 
-.PHONY: setup demo test lint train bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
+.PHONY: setup demo sim teleop drive-check test lint train bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
 	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
-setup: $(VENV_STAMP) $(WS_STAMP)
+setup: $(VENV_STAMP) $(SOURCE_PTH_STAMP) $(WS_STAMP)
 
 $(VENV_STAMP): requirements.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip==24.3.1 setuptools==79.0.1 wheel==0.45.1
 	$(PY) -m pip install --quiet -r requirements.txt
-	@# Training and the unit tests import the ROS-free cores straight from source.
+	@touch $@
+
+# Training and the unit tests import the ROS-free cores straight from source; a new package
+# (a new package.xml) rewrites the list.
+$(SOURCE_PTH_STAMP): $(VENV_STAMP) scripts/write_source_pth.py $(wildcard $(WS)/src/*/package.xml)
 	$(PY) scripts/write_source_pth.py
 	@touch $@
 
@@ -39,6 +47,15 @@ $(WS_STAMP): $(VENV_STAMP) $(WS_SOURCES)
 
 demo: setup
 	$(ROS_RUN) $(PY) -m solo12_sim.bringup $(ARGS)
+
+sim: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.bringup --commands external $(SIM_POLICY_ARG) $(ARGS)
+
+teleop: setup
+	./scripts/ros2 run solo12_teleop teleop_keyboard --ros-args -p policy:=$(POLICY) $(ARGS)
+
+drive-check: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.drive_check $(SIM_POLICY_ARG) $(ARGS)
 
 test: setup
 	$(ROS_RUN) $(PY) -m pytest tests $(ARGS)

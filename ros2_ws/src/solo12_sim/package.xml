@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
@@ -18,6 +19,7 @@
   <exec_depend>solo12_terrain_classifier</exec_depend>
   <exec_depend>solo12_policy</exec_depend>
   <exec_depend>solo12_pd_bridge</exec_depend>
+  <exec_depend>solo12_teleop</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>

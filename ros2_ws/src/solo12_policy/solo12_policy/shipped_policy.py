@@ -22,7 +22,7 @@ def candidate_dirs() -> list[Path]:
 
         try:
             candidates.append(Path(get_package_share_directory("solo12_policy")) / SHIPPED_POLICY)
-        except PackageNotFoundError:
+        except (PackageNotFoundError, OSError):  # OSError: no AMENT_PREFIX_PATH (ROS not sourced)
             pass
     except ImportError:  # ROS-free use (training, unit tests)
         pass

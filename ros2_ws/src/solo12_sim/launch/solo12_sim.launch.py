@@ -8,7 +8,7 @@ starts the nodes; stand the robot up and walk with the bridge services:
     ros2 service call /pd_bridge/stand_up std_srvs/srv/Trigger
     ros2 service call /pd_bridge/walk std_srvs/srv/Trigger
 
-and drive it with /cmd_vel (e.g. teleop_twist_keyboard).
+and drive it with /cmd_vel (e.g. `ros2 run solo12_teleop teleop_keyboard`).
 """
 
 from launch import LaunchDescription

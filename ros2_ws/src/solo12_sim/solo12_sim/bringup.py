@@ -1,4 +1,4 @@
-"""`make demo`: the whole stack in PyBullet, the shipped policy walking a scripted cmd_vel course.
+"""`make demo` / `make sim`: the whole stack in PyBullet, walking a scripted cmd_vel course or /cmd_vel.
 
     python -m solo12_sim.bringup [--headless] [--duration S] [--course NAME] [--commands NAME]
                                  [--policy DIR] [--out DIR]
@@ -14,7 +14,18 @@ writes the tracking plot and prints the summary as its last line:
 
     distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
 
-ROS_DOMAIN_ID: the environment's if set, else stack_supervisor.DEFAULT_DOMAIN_ID.
+`--commands external` (`make sim`) drives nothing: the robot stands walking-ready and
+/cmd_vel from any publisher (`make teleop`, `ros2 topic pub`, a planner) drives it;
+policy_node's cmd_vel timeout stops it when the publisher goes quiet. It runs until
+Ctrl-C (or --duration s, if given); the status line, plot and summary use the command the
+policy acted on (external_commands).
+
+ROS_DOMAIN_ID: the environment's if set; else, for a scripted course, a free one from
+stack_supervisor.DEFAULT_DOMAIN_IDS (so two demos never meet), and for `external`, 0, ROS's
+own default, so a publisher started the ordinary way finds the robot; a second `external`
+session on 0 on this machine is refused with one line (set ROS_DOMAIN_ID for it). A fall
+(the bridge damping) ends an external session as it ends a scripted one.
+
 Exit code 0 after a run (whatever the figures) and after Ctrl-C (a user's ordinary
 stop, as for every node of the stack), 1 when the stack failed to come up or a node died.
 """
@@ -23,19 +34,38 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
+from typing import Protocol
+
+from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S
 
 from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
+from solo12_sim.external_commands import EXTERNAL, ExternalCmdVel
 from solo12_sim.run_metrics import RunRecord, summarise
 from solo12_sim.run_plot import write_tracking_plot
 from solo12_sim.stack_session import StackError, StackSession, parse_params
+from solo12_sim.stack_supervisor import DomainClaim
 
 RECORD_PERIOD_S = 0.02  # 50 Hz samples for the plot and the metrics
 STATUS_PERIOD_S = 0.25
 AFTER_DAMPING_RECORD_S = 1.5
+STATUS_WIDTH = 132
+
+
+class CommandSource(Protocol):
+    """What the drive loop follows: a scripted CmdVelCourse or ExternalCmdVel."""
+
+    name: str
+    duration_s: float
+    publishes: bool  # bringup sends the commands on /cmd_vel itself
+
+    def command_at(self, t_s: float) -> tuple[float, float, float]: ...
+
+    def note(self, t_s: float) -> str: ...
 
 
 class StatusLine:
@@ -48,7 +78,7 @@ class StatusLine:
 
     def show(self, text: str, now_s: float) -> None:
         if self.tty:
-            self.stream.write("\r" + text.ljust(118)[:118])
+            self.stream.write("\r" + text.ljust(STATUS_WIDTH)[:STATUS_WIDTH])
             self.stream.flush()
         elif now_s - self._last_plain_s >= 1.0:
             self._last_plain_s = now_s
@@ -60,23 +90,24 @@ class StatusLine:
             self.stream.flush()
 
 
-def status_text(t_s: float, session: StackSession, cmd: tuple[float, float, float]) -> str:
+def status_text(t_s: float, session: StackSession, cmd: tuple[float, float, float], note: str = "") -> str:
     c = session.require_client()
     b = c.base
     return (
         f"t={t_s:5.1f}s pos=({b.x_m:+6.2f},{b.y_m:+6.2f}) "
         f"vx {cmd[0]:+.2f}/{b.vx_mps:+.2f} vy {cmd[1]:+.2f}/{b.vy_mps:+.2f} "
         f"yaw {cmd[2]:+.2f}/{b.yaw_rate_radps:+.2f} terrain={c.terrain_class or '?'} "
-        f"loop={c.target_rate_hz():5.1f}Hz bridge={c.bridge_state or '?'}"
+        f"loop={c.target_rate_hz():5.1f}Hz bridge={c.bridge_state or '?'}" + (f" [{note}]" if note else "")
     )
 
 
 def drive_course(
-    session: StackSession, course: CmdVelCourse, record: RunRecord, status: StatusLine, window: list[float]
+    session: StackSession, course: CommandSource, record: RunRecord, status: StatusLine, window: list[float]
 ) -> str:
-    """Send the course's commands and record samples; returns '' or why it stopped early.
+    """Follow the command source (sending its commands if it publishes) and record samples.
 
-    window gets [start, end] (monotonic s) of the course, for the loop rate over it.
+    Returns '' at the end of its duration, or why it stopped early. window gets [start, end]
+    (monotonic s) of the drive, for the loop rate over it.
     """
     client = session.require_client()
     start = time.monotonic()
@@ -94,7 +125,8 @@ def drive_course(
         session.check_alive()
         cmd = course.command_at(t)
         if now >= next_record:
-            client.send_cmd_vel(*cmd)
+            if course.publishes:
+                client.send_cmd_vel(*cmd)
             b = client.base
             if math.isfinite(b.x_m):
                 record.add(
@@ -110,7 +142,7 @@ def drive_course(
                 )
             next_record += RECORD_PERIOD_S
         if now >= next_status:
-            status.show(status_text(t, session, cmd), t)
+            status.show(status_text(t, session, cmd, course.note(t)), t)
             next_status += STATUS_PERIOD_S
         if client.bridge_state == "damping" and stop_at is None:
             # Keep recording a little: a fall that tripped the bridge shows in odom just after.
@@ -133,12 +165,20 @@ def targets_rate_hz(session: StackSession, window: list[float]) -> float:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="solo12_sim.bringup", description=__doc__.split("\n\n")[0])
     parser.add_argument("--headless", action="store_true", help="no PyBullet GUI")
-    parser.add_argument("--duration", type=float, default=None, help="course length in s (default: nominal)")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="course length in s (default: nominal; for external: until Ctrl-C)",
+    )
     parser.add_argument(
         "--course", default="flat", help="terrain course of sim_node and heightmap_node (default: flat)"
     )
     parser.add_argument(
-        "--commands", default="default", choices=sorted(COURSES), help="cmd_vel script (default: default)"
+        "--commands",
+        default="default",
+        choices=[*sorted(COURSES), EXTERNAL],
+        help=f"cmd_vel script (default: default); {EXTERNAL}: /cmd_vel from any publisher",
     )
     parser.add_argument(
         "--policy", default=None, help="policy bundle dir (default: policy_node's shipped one)"
@@ -156,17 +196,44 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def external_domain(environ: dict[str, str]) -> tuple[int, DomainClaim | None]:
+    """ROS_DOMAIN_ID for `external` and the claim held on it.
+
+    The environment's id is the caller's choice, used as it is (as for a scripted course);
+    without one, 0 is claimed, so two default sessions on one machine never share a robot.
+    ValueError or RuntimeError: one line.
+    """
+    text = environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0, DomainClaim((0,))
+    if not text.isdigit() or int(text) > 232:
+        raise ValueError(f"ROS_DOMAIN_ID={text!r}: expected a number 0..232")
+    return int(text), None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    course = CmdVelCourse(args.commands, args.duration)
-    out = args.out or Path.cwd() / "runs" / "demo" / datetime.now().strftime("%Y%m%d-%H%M%S")
+    external = args.commands == EXTERNAL
+    if args.duration is not None and not args.duration > 0.0:
+        print(f"--duration must be > 0 s, got {args.duration}", file=sys.stderr)
+        return 2
+    course = None if external else CmdVelCourse(args.commands, args.duration)
+    out = args.out or Path.cwd() / "runs" / ("sim" if external else "demo") / datetime.now().strftime(
+        "%Y%m%d-%H%M%S"
+    )
+    claim = None
     try:
         node_params = parse_params(args.param)
-    except ValueError as exc:
+        domain_id = None
+        if external:
+            domain_id, claim = external_domain(dict(os.environ))
+    except (ValueError, RuntimeError) as exc:
         print(exc, file=sys.stderr)
         return 2
     node_params.setdefault("sim_node", {}).setdefault("gui", not args.headless)
-    session = StackSession(out / "logs", policy_dir=args.policy, course=args.course, node_params=node_params)
+    session = StackSession(
+        out / "logs", domain_id=domain_id, policy_dir=args.policy, course=args.course, node_params=node_params
+    )
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {out / 'logs'}", flush=True)
     record = RunRecord()
     status = StatusLine()
@@ -179,7 +246,17 @@ def main(argv: list[str] | None = None) -> int:
         session.start()
         print("stack up; standing up", flush=True)
         session.stand_up_and_walk()
-        print(f"walking: cmd_vel script {course.name!r}, {course.duration_s:.0f} s", flush=True)
+        if course is None:
+            timeout_s = float(node_params.get("policy_node", {}).get("cmd_vel_timeout_s", CMD_VEL_TIMEOUT_S))
+            course = ExternalCmdVel(session.require_client(), timeout_s, args.duration)
+            print(
+                f"walking, ready for /cmd_vel (geometry_msgs/Twist) from any publisher on ROS_DOMAIN_ID="
+                f"{session.domain_id}, e.g. `make teleop` in a second terminal; zero after "
+                f"{timeout_s:g} s without a message; Ctrl-C ends",
+                flush=True,
+            )
+        else:
+            print(f"walking: cmd_vel script {course.name!r}, {course.duration_s:.0f} s", flush=True)
         stopped_early = drive_course(session, course, record, status, window)
         status.end()
         if stopped_early:
@@ -195,11 +272,14 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         loop_hz = targets_rate_hz(session, window)
         codes = session.stop()
+        if claim is not None:
+            claim.release()
         print("nodes ended: " + ", ".join(f"{k} rc={v}" for k, v in codes.items()), flush=True)
+    if isinstance(course, ExternalCmdVel):
+        print(f"cmd_vel messages received: {course.messages}", flush=True)
     if len(record) > 1:
-        plot = write_tracking_plot(
-            record, out / "tracking.png", title=f"SOLO12 {course.name} on {args.course}"
-        )
+        name = course.name if course is not None else args.commands
+        plot = write_tracking_plot(record, out / "tracking.png", title=f"SOLO12 {name} on {args.course}")
         print(f"plot: {plot}", flush=True)
     print(summarise(record, loop_hz).line(), flush=True)
     return exit_code

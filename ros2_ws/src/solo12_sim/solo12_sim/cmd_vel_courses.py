@@ -55,6 +55,8 @@ COURSES: dict[str, tuple[Segment, ...]] = {
 class CmdVelCourse:
     """A course scaled to a total duration; answers the command at a course time."""
 
+    publishes = True  # bringup sends these commands on /cmd_vel itself (cf. external_commands)
+
     def __init__(self, name: str, duration_s: float | None = None) -> None:
         if name not in COURSES:
             raise KeyError(f"unknown course {name!r}; known: {', '.join(sorted(COURSES))}")
@@ -86,6 +88,10 @@ class CmdVelCourse:
 
     def command_at(self, t_s: float) -> tuple[float, float, float]:
         return self.segment_at(t_s).command
+
+    def note(self, t_s: float) -> str:
+        """For the status line: the running segment's label."""
+        return self.segment_at(t_s).label
 
     def change_times_s(self) -> tuple[float, ...]:
         """Times where the command steps (segment starts after the first)."""

@@ -34,11 +34,16 @@ _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") el
 
 
 class DomainClaim:
-    """A ROS_DOMAIN_ID from DEFAULT_DOMAIN_IDS held (flock) until release() or process exit."""
+    """A ROS_DOMAIN_ID of `ids` (default DEFAULT_DOMAIN_IDS) held (flock) until release() or exit.
 
-    def __init__(self) -> None:
+    The same lock files as the tests' domains (tests/ros_harness.py), so no two sessions or
+    tests on one machine share a domain; RuntimeError (one line) when every id is taken.
+    """
+
+    def __init__(self, ids: Iterable[int] = DEFAULT_DOMAIN_IDS) -> None:
+        ids = tuple(ids)
         _LOCK_DIR.mkdir(exist_ok=True)
-        for domain_id in DEFAULT_DOMAIN_IDS:
+        for domain_id in ids:
             handle = open(_LOCK_DIR / f"{domain_id}.lock", "w")
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -48,7 +53,12 @@ class DomainClaim:
             self.domain_id = domain_id
             self._handle = handle
             return
-        raise RuntimeError(f"every ROS_DOMAIN_ID in {DEFAULT_DOMAIN_IDS} is taken; set ROS_DOMAIN_ID")
+        if len(ids) == 1:
+            raise RuntimeError(
+                f"ROS_DOMAIN_ID {ids[0]} is taken by another session or test on this machine; "
+                "give this one its own (ROS_DOMAIN_ID=N for it and for whatever talks to it)"
+            )
+        raise RuntimeError(f"every ROS_DOMAIN_ID in {ids[0]}..{ids[-1]} is taken; set ROS_DOMAIN_ID")
 
     def release(self) -> None:
         if not self._handle.closed:
@@ -63,6 +73,7 @@ class NodeSpec:
     package: str
     executable: str
     params: Mapping[str, object] = field(default_factory=dict)
+    args: tuple[str, ...] = ()  # command-line arguments before --ros-args (e.g. bringup's options)
 
     @property
     def label(self) -> str:
@@ -145,7 +156,7 @@ def _param_text(value: object) -> str:
 
 
 def node_command(spec: NodeSpec) -> list[str]:
-    cmd = [str(executable_path(spec.package, spec.executable))]
+    cmd = [str(executable_path(spec.package, spec.executable)), *spec.args]
     if spec.params:
         cmd.append("--ros-args")
         for key, value in spec.params.items():

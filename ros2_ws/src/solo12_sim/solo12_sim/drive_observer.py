@@ -1,0 +1,91 @@
+"""What `make drive-check` watches of the running stack, and no more: odom, the bridge state, cmd_vel
+and the sim's real-time factor.
+
+A lighter StackClient (which also takes joint_targets, the height map and every diagnostics
+message in Python's executor): on a loaded 2-core machine each extra callback is CPU that the
+stack's 0.25 s watchdogs miss, and the check's first versions tripped them. So: four
+subscriptions, rclpy's C++ EventsExecutor (see solo12_description.ros_executor), and every
+message stored with its receive time in the callback, with no sampling loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from std_msgs.msg import String
+
+SPIN_SLICE_S = 0.05
+
+
+class DriveObserver:
+    def __init__(self, domain_id: int, name: str = "drive_check") -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.odom: list[tuple[float, float, float]] = []  # (monotonic s, x m, y m) in odom
+        self.cmd_vel: list[tuple[float, float, float, float]] = []  # (s, vx, vy, yaw rate)
+        self.rtf: list[tuple[float, float]] = []  # (s, sim real-time factor over the second before)
+        self.bridge_state = ""
+        latched = QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        )
+        node = self.node
+        node.create_subscription(Odometry, "odom", self._on_odom, qos_profile_sensor_data)
+        node.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 50)
+        node.create_subscription(String, "pd_bridge/state", self._on_bridge_state, latched)
+        node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
+
+    # --- callbacks -------------------------------------------------------------------------------
+    def _on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        self.odom.append((time.monotonic(), p.x, p.y))
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        self.cmd_vel.append((time.monotonic(), msg.linear.x, msg.linear.y, msg.angular.z))
+
+    def _on_bridge_state(self, msg: String) -> None:
+        self.bridge_state = msg.data
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "sim":
+                values = {kv.key: kv.value for kv in status.values}
+                if "real_time_factor" in values:
+                    self.rtf.append((time.monotonic(), float(values["real_time_factor"])))
+
+    # --- reading ---------------------------------------------------------------------------------
+    def odom_arrays(self, start_s: float = -math.inf, end_s: float = math.inf):
+        """(t, x, y) arrays of the odom received in [start_s, end_s]."""
+        data = np.asarray(self.odom, dtype=np.float64).reshape(-1, 3)
+        keep = (data[:, 0] >= start_s) & (data[:, 0] <= end_s)
+        return data[keep, 0], data[keep, 1], data[keep, 2]
+
+    def first_zero_cmd_after(self, since_s: float) -> float:
+        """Receive time of the first all-zero Twist at or after since_s; inf if none."""
+        return next((t for t, *cmd in self.cmd_vel if t >= since_s and not any(cmd)), math.inf)
+
+    def mean_rtf(self, start_s: float, end_s: float) -> float:
+        """Over the diagnostics of (start_s, end_s + 1 s]: each covers the second before it."""
+        inside = [rtf for t, rtf in self.rtf if start_s < t <= end_s + 1.0]
+        return float(np.mean(inside)) if inside else math.nan
+
+    # --- spinning --------------------------------------------------------------------------------
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0.0:
+            self.executor.spin_once(timeout_sec=min(left, SPIN_SLICE_S))
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

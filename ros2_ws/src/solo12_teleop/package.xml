@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>solo12_teleop</name>
+  <version>0.1.0</version>
+  <description>Keyboard teleop for SOLO12: geometry_msgs/Twist on cmd_vel at a fixed rate, within the policy bundle's command ranges.</description>
+  <maintainer email="dev@solo12-stack.org">SOLO12 stack developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>solo12_description</exec_depend>
+  <exec_depend>solo12_policy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
