@@ -7,8 +7,8 @@ heightfield and its boxes, the treads, walls and decks with vertical faces, via
 solo12_terrain_classifier.engines.add_course_to_mjspec), the rollout backend (training.backend:
 PD position actuators, `decimation` physics steps per policy step), the observation builder of
 the training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
-shared height-map sampler on the course's sampled field. No observation noise, pushes or friction randomisation: the
-paper's evaluation measures the policy, not the noise.
+shared height-map sampler on the course's sampled field. No observation noise, pushes or
+friction randomisation: the paper's evaluation measures the policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
 as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
