@@ -11,7 +11,9 @@ Heights are scaled down for SOLO12 (legs ~0.16 + 0.16 m, standing base height
 - stairs: step height 0.5 * (0.05 + 0.18 d): 0.025 m on row 0, 0.106 m on
   row 9 (half the standing base height: near impossible for SOLO12);
 - discrete obstacles: 0.5 * (0.05 + 0.2 d): 0.025 m to 0.115 m, on
-  rectangles 0.4-1.0 m (upstream's 1-2 m are sized for ANYmal);
+  rectangles 0.1-1.0 m: from a brick the size of a foot placement to two SOLO12 body
+  lengths (upstream's 1-2 m are sized for ANYmal). Rectangles of 0.4 m and more taught no
+  step onto the Table IV course's 0.1-0.4 m boxes: stuck or the base on a box in 10 of 10;
 - slopes: 0.75 d rise per run, as the paper's code (an angle, so not scaled): 0 to 0.675 on
   row 9 (34 degrees); the Table IV incline (0.15) is row 2;
 - rough slope noise: +-(0.01 + 0.04 d) m on a 0.2 m grid (upstream +-0.05 m
@@ -67,7 +69,7 @@ SPAWN_SIZE_M = 1.0  # 1 x 1 m spawn area at each tile centre (paper)
 ROUGH_GRID_M = 0.2
 ROUGH_STEP_M = 0.005
 OBSTACLE_COUNT = 60
-OBSTACLE_SIZE_RANGE_M = (0.4, 1.0)
+OBSTACLE_SIZE_RANGE_M = (0.1, 1.0)  # see the module docstring
 STONE_PIT_DEPTH_M = 1.0
 RADIAL_INNER_M = 1.28  # 0.16 x 8 m tile
 RADIAL_OUTER_M = 3.68  # 0.46 x 8 m tile
