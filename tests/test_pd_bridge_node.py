@@ -133,6 +133,11 @@ def test_stale_targets_while_walking_latch_damping(domain_id, probe):
         probe.spin_for(0.1)
         assert fake.call("walk").success
         assert fake.wait_state("walking"), bridge.output()
+        # Commands sent before the switch may still be queued on a loaded machine: from the first
+        # one that carries the target on (one writer, in order), every command must.
+        assert probe.spin_until(
+            lambda: any(np.allclose(c.q_ref, target) for c in fake.commands()), timeout_s=5.0
+        ), bridge.output()
         fake.raw_commands.clear()
         probe.spin_for(0.2)
         walking = fake.commands()

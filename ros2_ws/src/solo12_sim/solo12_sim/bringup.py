@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import time
 from datetime import datetime
@@ -101,13 +102,40 @@ def status_text(t_s: float, session: StackSession, cmd: tuple[float, float, floa
     )
 
 
+class InterruptFlag:
+    """SIGINT as a flag that the drive loop polls, instead of a KeyboardInterrupt raised wherever
+    the signal lands: inside rclpy's message conversion (pybind) it surfaces as
+    "RuntimeError: Unable to convert call argument" and skips the clean shutdown (measured: 1
+    of the first drive-check runs beside a training run)."""
+
+    def __init__(self) -> None:
+        self.raised = False
+        self._previous = None
+
+    def __enter__(self) -> InterruptFlag:
+        self._previous = signal.signal(signal.SIGINT, self._on_signal)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        signal.signal(signal.SIGINT, self._previous)
+
+    def _on_signal(self, signum, frame) -> None:
+        self.raised = True
+
+
 def drive_course(
-    session: StackSession, course: CommandSource, record: RunRecord, status: StatusLine, window: list[float]
+    session: StackSession,
+    course: CommandSource,
+    record: RunRecord,
+    status: StatusLine,
+    window: list[float],
+    interrupt: InterruptFlag | None = None,
 ) -> str:
     """Follow the command source (sending its commands if it publishes) and record samples.
 
     Returns '' at the end of its duration, or why it stopped early. window gets [start, end]
-    (monotonic s) of the drive, for the loop rate over it.
+    (monotonic s) of the drive, for the loop rate over it. With an interrupt flag, Ctrl-C is
+    raised as KeyboardInterrupt here, between spins, where it cannot land inside rclpy.
     """
     client = session.require_client()
     start = time.monotonic()
@@ -117,6 +145,8 @@ def drive_course(
     stop_at: float | None = None
     reason = ""
     while True:
+        if interrupt is not None and interrupt.raised:
+            raise KeyboardInterrupt
         now = time.monotonic()
         t = now - start
         window[1] = now
@@ -257,7 +287,9 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             print(f"walking: cmd_vel script {course.name!r}, {course.duration_s:.0f} s", flush=True)
-        stopped_early = drive_course(session, course, record, status, window)
+        # rclpy.init (session.start) installed its own SIGINT handler; the flag replaces it here.
+        with InterruptFlag() as interrupt:
+            stopped_early = drive_course(session, course, record, status, window, interrupt)
         status.end()
         if stopped_early:
             print(f"course ended early: {stopped_early}", flush=True)
