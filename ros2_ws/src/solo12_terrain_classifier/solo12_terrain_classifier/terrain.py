@@ -12,8 +12,9 @@ Heights are scaled down for SOLO12 (legs ~0.16 + 0.16 m, standing base height
   row 9 (half the standing base height: near impossible for SOLO12);
 - discrete obstacles: 0.5 * (0.05 + 0.2 d): 0.025 m to 0.115 m, on
   rectangles 0.1-1.0 m: from a brick the size of a foot placement to two SOLO12 body
-  lengths (upstream's 1-2 m are sized for ANYmal). Rectangles of 0.4 m and more taught no
-  step onto the Table IV course's 0.1-0.4 m boxes: stuck or the base on a box in 10 of 10;
+  lengths (upstream's 1-2 m are sized for ANYmal). With rectangles of 0.4 m and more the
+  adaptive policy never stepped onto the Table IV course's 0.1-0.4 m boxes (0 of 10 at 1950
+  iterations); 800 iterations on these did not teach it either (0 of 10 at 2750);
 - slopes: 0.75 d rise per run, as the paper's code (an angle, so not scaled): 0 to 0.675 on
   row 9 (34 degrees); the Table IV incline (0.15) is row 2;
 - rough slope noise: +-(0.01 + 0.04 d) m on a 0.2 m grid (upstream +-0.05 m
