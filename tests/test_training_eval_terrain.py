@@ -45,3 +45,38 @@ def test_restart_on_tiles_spawns_in_each_tiles_centre_area():
 def test_out_of_range_requests_are_refused(kwargs):
     with pytest.raises(ValueError):
         eval_terrain.evaluate(ROUGH_BUNDLE, **kwargs)
+
+
+def test_a_share_of_stair_and_obstacle_envs_walks_forward_along_its_spawn_heading():
+    import dataclasses
+
+    from solo12_terrain_classifier.terrain import column_types
+
+    from training.commands import CommandRanges
+    from training.env import Solo12Env
+    from training.kinematics import quat_wxyz_to_rpy
+    from training.tasks import get_task
+
+    types = np.array(column_types(MatrixTerrain.COLS))
+    climb_cols = np.flatnonzero(np.isin(types, ["stairs_up", "stairs_down", "discrete_obstacles"]))
+    slope_col = int(np.flatnonzero(types == "smooth_slope")[0])
+    cols = np.append(np.repeat(climb_cols, 2), slope_col)
+    levels = np.full(len(cols), 1)
+    base = get_task("rough").env
+    for probability in (1.0, 0.0):
+        commands = dataclasses.replace(CommandRanges(), forward_on_climb_probability=probability)
+        env = Solo12Env(dataclasses.replace(base, num_envs=len(cols), nthread=1, commands=commands))
+        env.restart_on_tiles(levels, cols)
+        c, sampler = env.commands.commands, env.commands
+        climb = np.arange(len(cols)) < len(cols) - 1
+        if probability == 1.0:
+            assert np.all((c[climb, 0] >= 0.3) & (c[climb, 0] <= 0.8)) and np.all(c[climb, 1] == 0.0)
+            assert np.all(sampler.heading_mode[climb])
+            yaw = quat_wxyz_to_rpy(env.last_step.qpos[:, 3:7])[:, 2]  # one physics step after the spawn
+            np.testing.assert_allclose(
+                np.cos(sampler.heading_target_rad[climb]), np.cos(yaw[climb]), atol=2e-3
+            )
+        else:
+            assert np.all(np.isnan(env.climb_heading_rad))
+        assert np.isnan(env.climb_heading_rad[-1])  # a slope tile keeps Table V commands
+        env.close()

@@ -14,6 +14,10 @@ command. Their heading target aims at the corridor's axis corridor_lookahead_m a
 Table V commands only ~11 % of them pointed within 10 degrees of the corridor and almost none
 entered one; with the corridor's heading alone, robots that drifted 0.1 m off the axis on the
 hub hit the corridor's mouth with the base.
+
+A share of the envs on stair and obstacle tiles (forward_on_climb_probability) is sent forward
+the same way, along the heading they spawned with (no steering: any line out of the tile centre
+climbs). The rest keep Table V commands, so turning and sideways walking on steps stay practised.
 """
 
 from dataclasses import dataclass
@@ -37,6 +41,10 @@ class CommandRanges:
     turn_in_place_probability: float = 0.1  # planar command 0, yaw command kept
     corridor_vx_mps: tuple[float, float] = (0.3, 0.8)  # forward along a trench/bridge corridor
     corridor_lookahead_m: float = 1.0  # aim this far ahead on the corridor axis (the evaluator's)
+    # Share of episodes on stair and obstacle tiles sent forward the way they spawned facing
+    # (heading mode, vx in corridor_vx_mps, no sideways command): the Table IV courses climb
+    # head-on, and random Table V draws spend most stair episodes going sideways or backwards.
+    forward_on_climb_probability: float = 0.5
 
 
 def wrap_to_pi(angle_rad: np.ndarray) -> np.ndarray:
@@ -61,9 +69,9 @@ class CommandSampler:
         self.heading_target_rad = np.zeros(num_envs)
         self.heading_mode = np.zeros(num_envs, dtype=bool)
 
-    def resample(self, env_ids: np.ndarray, corridor_heading_rad: np.ndarray | None = None) -> None:
-        """New commands for env_ids; corridor_heading_rad (per env_id, NaN where there is none):
-        those envs walk forward along that heading (see the module docstring)."""
+    def resample(self, env_ids: np.ndarray, forward_heading_rad: np.ndarray | None = None) -> None:
+        """New commands for env_ids; forward_heading_rad (per env_id, NaN where there is none):
+        those envs walk forward along that heading (a corridor's, or a climb's; module docstring)."""
         n = len(env_ids)
         if n == 0:
             return
@@ -77,12 +85,12 @@ class CommandSampler:
         yaw_rate = self.rng.uniform(*r.yaw_rate_radps, n)
         heading = self.rng.uniform(*r.heading_rad, n)
         heading_mode = self.rng.random(n) < r.heading_mode_probability
-        if corridor_heading_rad is not None:
-            along = np.isfinite(corridor_heading_rad)
+        if forward_heading_rad is not None:
+            along = np.isfinite(forward_heading_rad)
             vx[along] = self.rng.uniform(*r.corridor_vx_mps, int(along.sum()))
             vy[along] = 0.0
             yaw_rate[along] = 0.0
-            heading[along] = wrap_to_pi(corridor_heading_rad[along])
+            heading[along] = wrap_to_pi(forward_heading_rad[along])
             heading_mode[along] = True
         self.commands[env_ids, 0] = vx
         self.commands[env_ids, 1] = vy

@@ -100,6 +100,8 @@ class Solo12Env(VecEnv):
         self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
         # Trench/bridge envs walk along the corridor they face (commands.py); NaN: free commands.
         self.corridor_heading_rad = np.full(n, np.nan)
+        # A share of stair/obstacle envs walks forward along its spawn heading; NaN: free commands.
+        self.climb_heading_rad = np.full(n, np.nan)
         self.episodes = EpisodeTracker(n)
         self.finished: FinishedEpisodes | None = None  # terrain episodes that ended in the last step
         if self.curriculum.enabled:
@@ -296,6 +298,9 @@ class Solo12Env(VecEnv):
         xy, yaw = self.curriculum.spawn(env_ids)
         narrow = self.curriculum.on_narrow_tile(env_ids)
         self.corridor_heading_rad[env_ids] = np.where(narrow, yaw, np.nan)
+        forward = self.curriculum.on_climb_tile(env_ids)
+        forward &= self.rng.random(n) < self.cfg.commands.forward_on_climb_probability
+        self.climb_heading_rad[env_ids] = np.where(forward, yaw, np.nan)
         cur = self.curriculum
         kit_positions = self.terrain.kit_positions(cur.levels[env_ids], cur.cols[env_ids])
         if kit_positions is not None:
@@ -331,7 +336,10 @@ class Solo12Env(VecEnv):
             self.last_step.base_gyro_radps[env_ids] = 0.0
 
     def _resample_commands(self, env_ids: np.ndarray) -> None:
-        self.commands.resample(env_ids, self.corridor_heading_rad[env_ids])
+        corridor = self.corridor_heading_rad[env_ids]
+        self.commands.resample(
+            env_ids, np.where(np.isfinite(corridor), corridor, self.climb_heading_rad[env_ids])
+        )
 
     def _heights(self, res: StepResult, env_ids: np.ndarray | None = None) -> np.ndarray:
         qpos = res.qpos if env_ids is None else res.qpos[env_ids]

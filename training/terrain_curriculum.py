@@ -23,6 +23,7 @@ from solo12_terrain_classifier.solids import add_boxes_to_mjspec
 from training.terrain_kits import TerrainKits
 
 NARROW_TYPES = ("trench", "bridge")
+CLIMB_TYPES = ("stairs_up", "stairs_down", "discrete_obstacles")  # a share is sent forward (commands.py)
 MAX_INIT_LEVEL = 5  # paper's code: envs start on rows 0-5
 NARROW_SPAWN_HALF_M = 0.05  # paper's code: spawn +-0.05 m around the tile centre (the hub)
 TERRAIN_GEOM = "terrain"
@@ -185,6 +186,7 @@ class TerrainCurriculum:
             self.tile_size_m = terrain.matrix.tile_size_m
             self.column_types = terrain.matrix.tile_types[0]
             self.narrow = np.isin(self.column_types, NARROW_TYPES)  # per column
+            self.climb = np.isin(self.column_types, CLIMB_TYPES)
         else:
             self.levels = np.zeros(num_envs, dtype=np.int64)
             self.cols = np.zeros(num_envs, dtype=np.int64)
@@ -194,6 +196,12 @@ class TerrainCurriculum:
         if not self.enabled:
             return np.zeros(len(env_ids), dtype=bool)
         return self.narrow[self.cols[env_ids]]
+
+    def on_climb_tile(self, env_ids: np.ndarray) -> np.ndarray:
+        """True for envs on stair and obstacle tiles."""
+        if not self.enabled:
+            return np.zeros(len(env_ids), dtype=bool)
+        return self.climb[self.cols[env_ids]]
 
     def types_of(self, env_ids: np.ndarray) -> np.ndarray:
         """Terrain type name of each env's tile."""
