@@ -276,12 +276,46 @@ def test_non_finite_reading_goes_to_safety():
     assert all(np.all(np.isfinite(x)) for x in adapter.sent[-1])
 
 
-def test_references_clipped_to_joint_limits_and_feed_forward_to_current_limit():
+def test_commands_outside_the_bounds_are_refused_counted_and_never_sent():
+    """The shared command_acceptance bounds, from the config: 8.5 A x 0.025 x 9 = 1.9125 N m."""
     loop, adapter = make_loop()
+    assert loop.set_command(hold(), 0.0)
     q_ref = C.NOMINAL_JOINT_POS.copy()
     q_ref[0] = 2.0  # FL_HAA beyond its 1.2 rad limit
-    tau_ff = np.full(12, 5.0)  # above 8.5 A x 0.025 x 9 = 1.9125 N m
-    loop.set_command(JointCommand(q_ref, np.zeros(12), np.full(12, 3.0), np.full(12, 0.2), tau_ff), 0.0)
-    out = loop.step(0.0)
-    assert out.sent.q_ref[0] == pytest.approx(1.2)
-    assert out.sent.tau_ff == pytest.approx(np.full(12, 1.9125))
+    assert not loop.set_command(JointCommand.position(q_ref, 3.0, 0.2), 0.001)
+    tau_ff = np.full(12, 1.95)  # above the current limit's 1.9125 N m
+    assert not loop.set_command(
+        JointCommand(C.NOMINAL_JOINT_POS, np.zeros(12), np.full(12, 3.0), np.full(12, 0.2), tau_ff), 0.002
+    )
+    assert not loop.set_command(hold(kp=1e6), 0.003)
+    assert loop.acceptance.rejected == 3
+    assert loop.acceptance.rejected_by_kind == {
+        "malformed": 0,
+        "q_ref": 1,
+        "dq_ref": 0,
+        "kp": 1,
+        "kd": 0,
+        "tau_ff": 1,
+    }
+    assert loop.acceptance.last_rejection == "kp 1e+06 N m/rad on FL_HAA outside [0, 10]"
+    assert loop.commands_ignored == 0  # refused, not ignored: those are for torque off / safety
+    out = loop.step(0.004)
+    assert out.state is LoopState.ACTIVE
+    assert out.sent.q_ref == pytest.approx(C.NOMINAL_JOINT_POS) and out.sent.kp == pytest.approx(3.0)
+    # Only refused commands since 0.0: the timeout fires and names the last refusal.
+    assert run_cycles(loop, 5, 50) is LoopState.ACTIVE
+    out = loop.step(0.051)
+    assert out.state is LoopState.SAFETY
+    assert out.safety_reason == (
+        "no joint_commands for 51 ms (timeout 50 ms); "
+        "last rejected joint_commands: kp 1e+06 N m/rad on FL_HAA outside [0, 10]"
+    )
+
+
+def test_feed_forward_up_to_the_current_limit_is_sent():
+    loop, adapter = make_loop()
+    tau_ff = np.full(12, 1.9)
+    assert loop.set_command(
+        JointCommand(C.NOMINAL_JOINT_POS, np.zeros(12), np.full(12, 3.0), np.full(12, 0.2), tau_ff), 0.0
+    )
+    assert loop.step(0.0).sent.tau_ff == pytest.approx(tau_ff)

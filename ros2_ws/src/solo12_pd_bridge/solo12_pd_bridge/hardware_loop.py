@@ -4,7 +4,10 @@ One `HardwareLoop.step(now_s)` per cycle: read the robot through a
 RobotAdapter (motor order), map to joint order, check, and send either the
 latest /joint_commands (mapped back to motor order) or the safety command.
 The motor drivers run the PD law themselves from q_ref, dq_ref, kp, kd and
-tau_ff, so nothing here closes a loop over DDS.
+tau_ff, so nothing here closes a loop over DDS. Commands go through the
+actuators' shared command_acceptance module: `set_command` refuses (and
+counts) one outside the bounds of the robot's safety configuration, and its
+CommandWatchdog is the command timeout below, the same rule as sim_node's.
 
 Safety mode (zero references and gains plus damping kd, the ODRI safety
 controller's behaviour) is latched until the node restarts. It is entered on:
@@ -20,10 +23,12 @@ controller's behaviour) is latched until the node restarts. It is entered on:
   it and is passive again (`passive_timeouts`), so a bridge that pauses or
   restarts before the robot stands does not latch safety.
 The command's age counts only time the loop itself ran: a gap between two
-cycles longer than LOOP_STALL_S (the process descheduled, so nobody could
+cycles longer than LOOP_STALL_S (20 ms; the process descheduled, so nobody could
 have taken a command in) is left out and counted in `loop_stalls`. On the
 robot such a stall starves the drivers too, whose own timeout (ODRI) trips;
-a dead bridge is still caught after command_timeout_s of running loop.
+a dead bridge is still caught after command_timeout_s of running loop. If
+only refused commands arrive, the timeout fires and its reason names the last
+refusal.
 
 Torque stays off until calibration has succeeded (and, on real hardware, the
 offsets are marked measured): commands are then ignored and counted, and a
@@ -33,19 +38,21 @@ zero command keeps the drivers' watchdog fed.
 from __future__ import annotations
 
 import enum
-import threading
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from solo12_description import constants as C
 
+from solo12_pd_bridge.command_acceptance import (
+    LOOP_STALL_S,
+    CommandAcceptance,
+    CommandBounds,
+    CommandWatchdog,
+)
 from solo12_pd_bridge.hardware_config import HardwareConfig
 from solo12_pd_bridge.joint_command_codec import JointCommand
-from solo12_pd_bridge.joint_order import clip_to_joint_limits
 
-# A gap between two cycles above this (20 cycles at 1 kHz) is a stall of the loop itself.
-LOOP_STALL_S = 0.02
 # How far past its limit a joint may be before that is a breach (rad): PD overshoot of a reference
 # clipped to the limit is a few mrad; a wrong calibration is a multiple of 2 pi / 9 = 0.70 rad.
 JOINT_LIMIT_TOLERANCE_RAD = 0.05
@@ -179,13 +186,13 @@ class HardwareLoop:
         self.config = config
         self.map = MotorJointMap.from_config(config)
         self._require_measured_offsets = require_measured_offsets
-        self._lock = threading.Lock()  # commands arrive on the ROS thread
-        self._command: JointCommand | None = None
-        self._command_time_s: float | None = None
-        self._stalled_since_command_s = 0.0  # loop-stall time since the last command (not its age)
-        self._last_step_s: float | None = None
-        self.loop_stalls = 0
-        self.passive_timeouts = 0
+        self.acceptance = CommandAcceptance(
+            CommandBounds.for_robot(config.torque_limit_nm, config.max_joint_velocity_rad_s)
+        )
+        # The latest accepted command and its timeout (thread-safe: commands come on the ROS thread).
+        self.watchdog = CommandWatchdog(
+            config.command_timeout_s, config.safety_damping_nm_s_per_rad, stall_s=LOOP_STALL_S
+        )
         self._calibrated = False
         self._safety_reason = ""
         self.torque_off_reason = "not calibrated"
@@ -217,11 +224,19 @@ class HardwareLoop:
             return LoopState.SAFETY
         if not self.torque_enabled:
             return LoopState.TORQUE_OFF
-        return LoopState.ACTIVE if self._command is not None else LoopState.PASSIVE
+        return LoopState.ACTIVE if self.watchdog.command is not None else LoopState.PASSIVE
 
     @property
     def safety_reason(self) -> str:
         return self._safety_reason
+
+    @property
+    def loop_stalls(self) -> int:
+        return self.watchdog.loop_stalls
+
+    @property
+    def passive_timeouts(self) -> int:
+        return self.watchdog.passive_timeouts
 
     def trigger_safety(self, reason: str) -> None:
         """Latch safety mode (the first reason is kept) and tell the drivers."""
@@ -230,37 +245,36 @@ class HardwareLoop:
             self.adapter.enter_safety()
 
     def set_command(self, command: JointCommand, now_s: float) -> bool:
-        """A decoded /joint_commands; False (and counted) when torque is off or in safety."""
-        with self._lock:
-            self.commands_received += 1
-            if not self.torque_enabled or self._safety_reason:
-                self.commands_ignored += 1
-                return False
-            self._command = command
-            self._command_time_s = now_s
-            self._stalled_since_command_s = 0.0
-            return True
+        """A decoded /joint_commands; False when outside the bounds (counted in `acceptance`,
+        reason in acceptance.last_rejection) or when torque is off or in safety (`commands_ignored`)."""
+        self.commands_received += 1
+        if self.acceptance.check(command) is None:
+            return False
+        if not self.torque_enabled or self._safety_reason or not self.watchdog.put(command, now_s):
+            self.commands_ignored += 1
+            return False
+        return True
 
     # ---- the cycle ---------------------------------------------------------------------
 
     def step(self, now_s: float) -> LoopOutput:
         """Read, check, send: one 1 kHz cycle. Never raises on bad data; goes to safety instead."""
         self.cycles += 1
-        self._note_stall(now_s)
         reading = self.adapter.read()
         q = self.map.joint_positions(reading.motor_positions_rad)
         dq = self.map.joint_rates(reading.motor_velocities_rad_s)
         tau = self.map.joint_rates(reading.motor_torques_nm)
-        self._check(reading, q, dq, now_s)
+        self._check(reading, q, dq)
+        command = self.watchdog.poll(now_s)  # every cycle: it also tells loop stalls apart
+        if self.watchdog.tripped:
+            self.trigger_safety(self.acceptance.explain(self.watchdog.tripped))
 
         if self._safety_reason:
             sent = self._damping
         elif not self.torque_enabled:
             sent = self._passive
         else:
-            with self._lock:
-                command = self._command
-            sent = self._passive if command is None else self._bounded(command)
+            sent = self._passive if command is None else command
         self.adapter.send(
             self.map.motor_positions(sent.q_ref),
             self.map.motor_rates(sent.dq_ref),
@@ -280,17 +294,7 @@ class HardwareLoop:
             safety_reason=self._safety_reason,
         )
 
-    def _note_stall(self, now_s: float) -> None:
-        """A long gap since the last cycle: the part after the last command does not age it."""
-        last_step_s, self._last_step_s = self._last_step_s, now_s
-        if last_step_s is None or now_s - last_step_s <= LOOP_STALL_S:
-            return
-        self.loop_stalls += 1
-        with self._lock:
-            if self._command_time_s is not None:
-                self._stalled_since_command_s += now_s - max(last_step_s, self._command_time_s)
-
-    def _check(self, reading: RobotReading, q: np.ndarray, dq: np.ndarray, now_s: float) -> None:
+    def _check(self, reading: RobotReading, q: np.ndarray, dq: np.ndarray) -> None:
         if self._safety_reason:
             return
         if self.adapter.has_error():
@@ -320,31 +324,3 @@ class HardwareLoop:
                 f"{self.config.max_joint_velocity_rad_s:g}"
             )
             return
-        with self._lock:
-            command, last, stalled_s = self._command, self._command_time_s, self._stalled_since_command_s
-        if last is None:
-            return
-        age_s = now_s - last - stalled_s
-        if age_s > self.config.command_timeout_s:
-            if command.is_passive():  # free joints either way: forget it, wait for the next command
-                with self._lock:
-                    if self._command_time_s == last:  # unless a new one came in meanwhile
-                        self._command = self._command_time_s = None
-                self.passive_timeouts += 1
-                return
-            stalls = f", {1e3 * stalled_s:.0f} ms of loop stalls not counted" if stalled_s else ""
-            self.trigger_safety(
-                f"no joint_commands for {1e3 * age_s:.0f} ms "
-                f"(timeout {1e3 * self.config.command_timeout_s:.0f} ms{stalls})"
-            )
-
-    def _bounded(self, command: JointCommand) -> JointCommand:
-        """References inside the joint limits, feed-forward inside the current limit."""
-        limit = self.config.torque_limit_nm
-        return JointCommand(
-            q_ref=clip_to_joint_limits(command.q_ref),
-            dq_ref=command.dq_ref,
-            kp=command.kp,
-            kd=command.kd,
-            tau_ff=np.clip(command.tau_ff, -limit, limit),
-        )

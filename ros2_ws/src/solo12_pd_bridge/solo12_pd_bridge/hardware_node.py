@@ -12,6 +12,9 @@ odom comes from an estimator or motion capture, not from this node); the ROS
 thread (solo12_description.ros_executor, like every node) takes joint_commands
 and publishes diagnostics at 1 Hz and hardware/state when it changes. If the
 loop thread fails, the robot is put in safety mode and the node exits with 1.
+joint_commands go through command_acceptance, the module sim_node uses too: a
+malformed one, or one outside the robot's bounds, is refused and counted by
+kind (diagnostics `commands_rejected_*`), never sent to the drivers.
 
 With adapter=pybullet the simulated drivers follow the wall clock, not the
 loop's cycle count (pybullet_robot_adapter), as real drivers do; diagnostics
@@ -36,7 +39,6 @@ from solo12_description.ros_params import declare_param
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from solo12_pd_bridge import joint_command_codec as codec
 from solo12_pd_bridge.hardware_config import ConfigError, HardwareConfig, default_config_path, load_config
 from solo12_pd_bridge.hardware_loop import AdapterError, HardwareLoop, LoopOutput, LoopState, RobotAdapter
 
@@ -97,8 +99,6 @@ class HardwareNode(Node):
         self.loop: HardwareLoop | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._rejected = 0
-        self._last_reject = ""
         self._stats_lock = threading.Lock()
         self._periods_s: list[float] = []
         self._overruns = 0
@@ -282,12 +282,13 @@ class HardwareNode(Node):
     # ---- ROS thread --------------------------------------------------------------------
 
     def _on_command(self, msg: JointTrajectory) -> None:
-        try:
-            command = codec.decode(msg)
-        except codec.CommandError as error:
-            self._rejected += 1
-            self._last_reject = str(error)
-            self.get_logger().warning(f"joint_commands rejected: {error}", throttle_duration_sec=1.0)
+        acceptance = self.loop.acceptance
+        command = acceptance.accept(msg)  # decoded and inside the bounds, or None (counted)
+        if command is None:
+            self.get_logger().warning(
+                f"joint_commands rejected ({acceptance.rejected} so far): {acceptance.last_rejection}",
+                throttle_duration_sec=1.0,
+            )
             return
         if not self.loop.set_command(command, time.monotonic()):
             why = self.loop.safety_reason or self.loop.torque_off_reason
@@ -328,8 +329,8 @@ class HardwareNode(Node):
             "realtime": str(self._rt_priority > 0 and not self._rt_error),
             "commands_received": str(loop.commands_received),
             "commands_ignored": str(loop.commands_ignored),
-            "commands_rejected": str(self._rejected),
-            "last_rejection": self._last_reject,
+            **loop.acceptance.diagnostic_values(),
+            "command_age_max_ms": f"{1e3 * loop.watchdog.take_max_age_s():.1f}",
             **self._physics_values(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
