@@ -1,4 +1,5 @@
-"""sim_node over real DDS: topics, names and frames; reset; joint commands applied, bad ones ignored."""
+"""sim_node over real DDS: topics, names and frames; reset; joint commands applied, bad ones and
+out-of-bounds ones refused (command_acceptance), damping latched when commands stop."""
 
 from __future__ import annotations
 
@@ -67,10 +68,15 @@ class SimListener:
         return None
 
     def send_for(self, message: JointTrajectory, seconds: float, period_s: float = 0.01) -> None:
-        """Publish a command at 100 Hz for `seconds`, as the bridge would."""
-        timer = self.probe.node.create_timer(period_s, lambda: self.command_pub.publish(message))
+        """Publish a command at 100 Hz for `seconds`, as the bridge would; then silence."""
+        timer = self.keep_sending(message, period_s)
         self.probe.spin_for(seconds)
-        self.probe.node.destroy_timer(timer)  # then silence: the sim must keep the last command
+        self.probe.node.destroy_timer(timer)
+
+    def keep_sending(self, message: JointTrajectory, period_s: float = 0.01, publisher=None):
+        """A timer publishing `message` every period_s while the probe spins; destroy it to stop."""
+        publisher = publisher or self.command_pub
+        return self.probe.node.create_timer(period_s, lambda: publisher.publish(message))
 
     def reset(self) -> Trigger.Response:
         assert self.probe.spin_until(self.reset_client.service_is_ready, 20.0)
@@ -117,20 +123,81 @@ def test_applies_commands_ignores_bad_ones_and_resets(domain_id, probe):
         assert sim_topics.wait_all(), sim.output()
         probe.spin_for(1.0)  # passive: lying, far from the nominal pose
         assert sim_topics.base_z() < 0.1
-        sim_topics.send_for(encode(STAND), 2.0)
+        timer = sim_topics.keep_sending(encode(STAND))
+        probe.spin_for(2.0)
         # The PD law pulled the joints to the nominal pose and the robot stands on them.
         assert sim_topics.joint_error(C.NOMINAL_JOINT_POS) < 0.2
         assert sim_topics.base_z() > 0.15
+        probe.node.destroy_timer(timer)
         bad = encode(STAND)
         bad.points[0].positions = [math.nan] * 12
         sim_topics.command_pub.publish(bad)
-        assert sim.wait_for_output("ignored joint_commands (1 so far)", 10.0), sim.output()
+        assert sim.wait_for_output("refused joint_commands (1 so far)", 10.0), sim.output()
         assert "points[0].positions (q_ref): non-finite value" in sim.output()
-        probe.spin_for(0.5)
-        assert sim_topics.base_z() > 0.15  # no command for 0.5 s, one bad: still standing on the last good
         response = sim_topics.reset()
         assert response.success and "reset to the start pose (2.00, 0.00, 0.25)" in response.message
         probe.spin_until(lambda: sim_topics.base_z() > 0.2, 5.0)
         p = sim_topics.odoms[-1].pose.pose.position
         assert (p.x, p.y) == pytest.approx(FLAT_START_XY, abs=0.02)
         assert probe.spin_until(lambda: sim_topics.diagnostic("commands_rejected") == "1", 5.0)
+        assert sim_topics.diagnostic("commands_rejected_malformed") == "1"
+
+
+def hostile(kp: float = C.STANDUP_KP_NM_PER_RAD, tau_ff: float = 0.0) -> JointTrajectory:
+    """A foreign participant's stand command with a huge gain or feed-forward: well-formed for the
+    codec (finite, gains >= 0), so only the bounds refuse it."""
+    return encode(JointCommand(STAND.q_ref, STAND.dq_ref, np.full(12, kp), STAND.kd, np.full(12, tau_ff)))
+
+
+def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, probe):
+    """The issue's attack (1 s of kp = 1e6 and of tau_ff = 1e3 beside the bridge's commands) changes
+    nothing; then only hostile commands, and later silence: each ends in latched damping."""
+    sim_topics = SimListener(probe)
+    # One publisher per attack: a depth-1 writer's next sample can replace one not yet delivered.
+    hostile_pubs = [probe.node.create_publisher(JointTrajectory, "joint_commands", 1) for _ in range(2)]
+    with NodeProcess("solo12_sim", "sim_node", domain_id) as sim:
+        assert sim_topics.wait_all(), sim.output()
+        assert sim.wait_for_output("command timeout 250 ms", 5.0), sim.output()
+        bridge = sim_topics.keep_sending(encode(STAND))
+        probe.spin_for(2.0)
+        assert sim_topics.base_z() > 0.15, sim.output()
+        attacks = [
+            sim_topics.keep_sending(m, 0.01, pub)
+            for m, pub in zip((hostile(kp=1e6), hostile(tau_ff=1e3)), hostile_pubs, strict=True)
+        ]
+        probe.spin_for(1.0)
+        for timer in attacks:
+            probe.node.destroy_timer(timer)
+        # Still standing on the bridge's commands (before the bounds, 1 s of tau_ff = 1e3 felled it).
+        assert sim_topics.base_z() > 0.15 and sim_topics.joint_error(C.NOMINAL_JOINT_POS) < 0.2
+        assert "refused joint_commands" in sim.output()
+        counted = ("commands_rejected", "commands_rejected_kp", "commands_rejected_tau_ff")
+        assert probe.spin_until(lambda: int(sim_topics.diagnostic("commands_rejected_tau_ff") or 0) > 0, 5.0)
+        total, kp, tau_ff = (int(sim_topics.diagnostic(key)) for key in counted)
+        assert kp > 0 and tau_ff > 0 and total == kp + tau_ff, (total, kp, tau_ff)
+        assert sim_topics.diagnostic("actuator") == "active"
+
+        # The bridge goes quiet, the hostile commands go on: refused, so the watchdog fires.
+        probe.node.destroy_timer(bridge)
+        attack = sim_topics.keep_sending(hostile(kp=1e6), 0.01, hostile_pubs[0])
+        assert sim.wait_for_output("joints damping (latched until sim/reset): no joint_commands for", 10.0)
+        assert "last rejected joint_commands: kp 1e+06 N m/rad on FL_HAA outside [0, 10]" in sim.output()
+        probe.node.destroy_timer(attack)
+        assert probe.spin_until(lambda: sim_topics.diagnostic("actuator") == "damping", 5.0)
+        assert "no joint_commands for" in sim_topics.diagnostic("damping_reason")
+        # Damping holds nothing up: the robot sinks, and a fresh stand command is not taken (latched).
+        sim_topics.send_for(encode(STAND), 2.0)
+        assert sim_topics.base_z() < 0.12, sim_topics.base_z()
+        assert sim_topics.diagnostic("actuator") == "damping"
+
+        # sim/reset clears the latch; then the bridge dies (silence): damping again, no rejection named.
+        response = sim_topics.reset()
+        assert response.success and "damping latch cleared" in response.message, response.message
+        damping_lines = sim.output().count("joints damping (latched")
+        sim_topics.send_for(encode(STAND), 2.0)
+        assert sim_topics.base_z() > 0.15
+        assert probe.spin_until(lambda: sim.output().count("joints damping (latched") > damping_lines, 10.0)
+        last = sim.output().split("joints damping (latched until sim/reset): ")[-1].splitlines()[0]
+        assert last.startswith("no joint_commands for") and "last rejected" not in last, last
+        assert probe.spin_until(lambda: sim_topics.base_z() < 0.12, 10.0), sim_topics.base_z()
+        assert sim.stop() == 0, sim.output()

@@ -8,10 +8,17 @@ twist in base_link) on simulated-time deadlines, then sleeps until the wall cloc
 catches up. If it falls behind by more than MAX_LAG_S it re-anchors instead of
 bursting to catch up, and the real-time factor on diagnostics shows it.
 
-joint_commands (JointTrajectory) are decoded with solo12_pd_bridge.joint_command_codec;
-a bad one is logged (with its reason, throttled) and ignored, the last good one kept.
-Until a first good command arrives the joints are passive. sim/reset (std_srvs/Trigger)
-puts the robot back at the course's start pose.
+joint_commands (JointTrajectory) go through solo12_pd_bridge.command_acceptance, the
+module hardware_node uses: a malformed one, or one outside the robot's bounds (q_ref beyond
+the joint limits, |dq_ref| above 80 rad/s, kp above 10, kd above 0.6, |tau_ff| above the
+torque limit), is refused, counted by kind on diagnostics and logged (throttled), and the
+last accepted one stays. Until a first accepted command arrives the joints are passive.
+The same module's command watchdog, the hardware's rule: when accepted commands stop for
+command_timeout_s while the last one applies torque, the joints latch damping (log line,
+diagnostics `actuator` = damping and its reason), so a dead or silenced bridge ends in
+damping here as on the robot; a stale passive command just leaves the joints free.
+sim/reset (std_srvs/Trigger) puts the robot back at the course's start pose and clears the
+latch (the sim's restart): joints passive until the next command.
 
 sim/base_contact (std_msgs/Bool, reliable, transient local) says whether the base link touches
 anything that is not the robot (world.SimWorld.base_contact: ground, wall, box), checked after
@@ -34,7 +41,12 @@ from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_description.ros_executor import run_node
 from solo12_description.ros_params import declare_param
-from solo12_pd_bridge.joint_command_codec import CommandError, decode
+from solo12_pd_bridge.command_acceptance import (
+    LOOP_STALL_S,
+    CommandAcceptance,
+    CommandBounds,
+    CommandWatchdog,
+)
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -42,7 +54,12 @@ from trajectory_msgs.msg import JointTrajectory
 from solo12_sim.world import PHYSICS_DT_S, RobotState, SimWorld, WorldConfig
 
 MAX_LAG_S = 0.05  # behind the wall clock by more than this: re-anchor rather than burst
-REJECTION_LOG_PERIOD_S = 1.0
+REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
+# The hardware's command timeout is 50 ms, its loop on a dedicated core. Here the bridge is a
+# normal process on a loaded 2-core machine: walking the demo course beside a training run and
+# other stacks, the bridge's commands reached 119 and 163 ms old (two 60 s runs, sim stalls not
+# counted). So the sim stack's watchdog figure (stack_session: 0.25 s for the bridge's own).
+DEFAULT_COMMAND_TIMEOUT_S = 0.25
 
 
 class SimNode(Node):
@@ -57,12 +74,26 @@ class SimNode(Node):
         js_rate_hz = self._param("joint_state_rate_hz", 250.0, "joint_states and imu rate, in sim time (Hz)")
         odom_rate_hz = self._param("odom_rate_hz", 100.0, "ground-truth odom rate, in sim time (Hz)")
         seed = self._param("seed", 0, "seed of the sensor noise")
+        timeout_s = self._param(
+            "command_timeout_s",
+            DEFAULT_COMMAND_TIMEOUT_S,
+            "no accepted joint_commands for this long (s, wall clock) while the last applies torque: "
+            "damping, latched until sim/reset",
+        )
         if not self._rtf >= 0.0:
             raise ValueError(f"real_time_factor must be >= 0, got {self._rtf}")
+        if not timeout_s > 0.0:
+            raise ValueError(f"command_timeout_s must be > 0, got {timeout_s}")
         self._js_every = _steps_per_period(js_rate_hz, "joint_state_rate_hz")
         self._odom_every = _steps_per_period(odom_rate_hz, "odom_rate_hz")
         self._world = SimWorld(WorldConfig(course=course, gui=gui, sensor_noise=sensor_noise, seed=seed))
         self._world_lock = threading.Lock()
+        self._acceptance = CommandAcceptance(CommandBounds.for_robot(self._world.config.torque_limit_nm))
+        # The physics thread polls once per chunk; a gap of several chunks is a stall of this process
+        # (slow motion below real time stretches a chunk's wall time, hence the max).
+        chunk_wall_s = min(self._js_every, self._odom_every) * PHYSICS_DT_S / (self._rtf or 1.0)
+        self._watchdog = CommandWatchdog(timeout_s, stall_s=max(LOOP_STALL_S, 5.0 * chunk_wall_s))
+        self._damping_reason = ""  # why the watchdog latched damping, once reported
 
         sensor_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self._js_pub = self.create_publisher(JointState, "joint_states", sensor_qos)
@@ -88,9 +119,7 @@ class SimNode(Node):
         # Counters since the last diagnostics (written by the physics thread, read under the lock).
         self._stats = _Stats()
         self._commands_received = 0
-        self._commands_rejected = 0
-        self._last_rejection = ""
-        self._last_log_s: dict[str, float] = {}
+        self._last_rejection_log_s = -float("inf")
         self._fallen = False
         self._base_contact: bool | None = None  # last value published on sim/base_contact
         self._running = True
@@ -102,8 +131,8 @@ class SimNode(Node):
         self.get_logger().info(
             f"sim up: course {course!r}, start ({start_pos[0]:.2f}, {start_pos[1]:.2f}, "
             f"{start_pos[2]:.2f}) m, physics {1 / PHYSICS_DT_S:.0f} Hz, joint_states/imu {js_rate_hz:g} Hz, "
-            f"odom {odom_rate_hz:g} Hz, "
-            f"real_time_factor {self._rtf:g}, sensor_noise={sensor_noise}; joints passive until a command"
+            f"odom {odom_rate_hz:g} Hz, real_time_factor {self._rtf:g}, sensor_noise={sensor_noise}, "
+            f"command timeout {1e3 * timeout_s:.0f} ms; joints passive until a command"
         )
 
     def _param(self, name: str, default, description: str):
@@ -129,11 +158,17 @@ class SimNode(Node):
                 anchor = self._anchor
                 # Step up to the next publish event (a multiple of one of the two periods).
                 target = min((step // every + 1) * every for every in (self._js_every, self._odom_every))
+                world.set_command(self._watchdog.poll(time.monotonic()))
+                tripped = bool(self._watchdog.tripped) and not self._damping_reason
+                if tripped:
+                    self._damping_reason = self._acceptance.explain(self._watchdog.tripped)
                 t0 = time.perf_counter()
                 world.step(target - step)
                 self._stats.add_steps(target - step, time.perf_counter() - t0)
                 state = world.read_state()
             self._fallen = state.fallen
+            if tripped:
+                self.get_logger().error(f"joints damping (latched until sim/reset): {self._damping_reason}")
             if state.base_contact != self._base_contact:
                 self._base_contact = state.base_contact
                 self._contact_pub.publish(Bool(data=state.base_contact))
@@ -190,36 +225,41 @@ class SimNode(Node):
 
     def _on_command(self, msg: JointTrajectory) -> None:
         self._commands_received += 1
-        try:
-            command = decode(msg)
-        except CommandError as error:
-            self._commands_rejected += 1
-            self._last_rejection = str(error)
-            now_s = time.monotonic()
-            if now_s - self._last_log_s.get(str(error), -float("inf")) >= REJECTION_LOG_PERIOD_S:
-                self._last_log_s[str(error)] = now_s
-                self.get_logger().warning(
-                    f"ignored joint_commands ({self._commands_rejected} so far), "
-                    f"keeping the last good one: {error}"
-                )
+        command = self._acceptance.accept(msg)
+        if command is not None:
+            self._watchdog.put(command, time.monotonic())  # the physics thread polls it per chunk
             return
-        self._world.set_command(command)  # one reference swap; the physics thread reads it per chunk
+        now_s = time.monotonic()
+        if now_s - self._last_rejection_log_s >= REJECTION_LOG_PERIOD_S:
+            self._last_rejection_log_s = now_s
+            self.get_logger().warning(
+                f"refused joint_commands ({self._acceptance.rejected} so far), keeping the last "
+                f"accepted one: {self._acceptance.last_rejection}"
+            )
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self._world_lock:
             self._world.reset()
+            self._watchdog.reset()  # the sim's restart: the damping latch and the command go
+            self._world.set_command(None)
+            latched, self._damping_reason = self._damping_reason, ""
             self._anchor = (time.monotonic(), 0)
             pos, _ = self._world.start_pose()
         response.success = True
         response.message = f"reset to the start pose ({pos[0]:.2f}, {pos[1]:.2f}, {pos[2]:.2f}) m"
+        if latched:
+            response.message += "; damping latch cleared, joints passive until a command"
         self.get_logger().info(response.message)
         return response
 
     def _publish_diagnostics(self) -> None:
         snapshot = self._stats.take()
+        watchdog_passive = self._watchdog.command is None
         status = DiagnosticStatus(name="sim", hardware_id="pybullet")
         if self._physics_error:
             status.level, status.message = DiagnosticStatus.ERROR, self._physics_error
+        elif self._damping_reason:
+            status.level, status.message = DiagnosticStatus.WARN, f"damping: {self._damping_reason}"
         elif self._rtf > 0.0 and snapshot["real_time_factor"] < 0.9 * self._rtf:
             status.level, status.message = DiagnosticStatus.WARN, "slower than real time"
         else:
@@ -228,8 +268,12 @@ class SimNode(Node):
             **{k: f"{v:.3f}" if isinstance(v, float) else str(v) for k, v in snapshot.items()},
             "target_real_time_factor": f"{self._rtf:g}",
             "commands_received": str(self._commands_received),
-            "commands_rejected": str(self._commands_rejected),
-            "last_rejection": self._last_rejection,
+            **self._acceptance.diagnostic_values(),
+            "actuator": "damping" if self._watchdog.tripped else "passive" if watchdog_passive else "active",
+            "damping_reason": self._damping_reason,
+            "command_timeout_s": f"{self._watchdog.timeout_s:g}",
+            "command_age_max_ms": f"{1e3 * self._watchdog.take_max_age_s():.1f}",
+            "command_loop_stalls": str(self._watchdog.loop_stalls),
             "passive": str(self._world.command is None),
             "fallen": str(self._fallen),
             "base_contact": str(bool(self._base_contact)),
