@@ -1,8 +1,10 @@
 """run_node: the start-up rules every node's main() shares, each in its own Python process."""
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 from ros_harness import ros_env
@@ -82,3 +84,80 @@ def test_latched_runtime_fault_exits_1(domain_id):
         """,
     )
     assert result.returncode == 1, result.stderr
+
+
+def _ignore_sigint() -> None:
+    """In the child before exec: SIGINT ignored, as `cmd &` in a script or nohup leave it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _start_with_sigint_ignored(domain_id: int, body: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-c", PRELUDE + textwrap.dedent(body)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ros_env(domain_id),
+        preexec_fn=_ignore_sigint,
+    )
+
+
+def _wait_for_line(proc: subprocess.Popen, text: str, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if text in line:
+            return
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    raise AssertionError(f"no {text!r} line: {proc.communicate()}")
+
+
+def _stop(proc: subprocess.Popen, sig: signal.Signals) -> tuple[int, str]:
+    proc.send_signal(sig)
+    try:
+        _, stderr = proc.communicate(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise AssertionError(f"still running 10 s after {sig.name}") from None
+    return proc.returncode, stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda sig: sig.name)
+def test_a_signal_while_building_stops_the_node_even_with_sigint_ignored(domain_id, sig):
+    # Before run_node installed its handlers first, an ignored SIGINT stayed ignored through the
+    # constructor (and rclpy's handler only shut the context down under it).
+    proc = _start_with_sigint_ignored(
+        domain_id,
+        """
+        import time
+        def make():
+            print("building", flush=True)
+            time.sleep(60)  # a slow constructor: loading a bundle, building a world
+        run_node("demo_node", make, (ValueError,))
+        """,
+    )
+    _wait_for_line(proc, "building")
+    rc, stderr = _stop(proc, sig)
+    assert rc == 0 and stderr.strip() == "", stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=lambda sig: sig.name)
+def test_a_running_node_stops_on_a_signal_even_with_sigint_ignored(domain_id, sig):
+    proc = _start_with_sigint_ignored(
+        domain_id,
+        """
+        class Ticking(Node):
+            def __init__(self):
+                super().__init__("ticking")
+                self.create_timer(0.01, lambda: None)
+                print("spinning", flush=True)
+        run_node("ticking", Ticking, ())
+        """,
+    )
+    _wait_for_line(proc, "spinning")
+    time.sleep(0.5)  # in the spin loop by now
+    rc, stderr = _stop(proc, sig)
+    assert rc == 0 and "Traceback" not in stderr, stderr

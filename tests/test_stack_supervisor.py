@@ -1,5 +1,7 @@
 """The process supervisor: ros2-run lookup, parameters on the command line, environment, shutdown."""
 
+import signal
+
 import pytest
 from solo12_sim.stack_session import StackSession, parse_params
 from solo12_sim.stack_supervisor import (
@@ -69,7 +71,22 @@ def test_concurrent_sessions_claim_different_domains(tmp_path, monkeypatch):
         second.release()
 
 
-def test_nodes_end_on_sigint_and_a_failed_start_leaves_none(domain_id, tmp_path):
+@pytest.fixture(params=["sigint_default", "sigint_ignored"])
+def inherited_sigint(request):
+    """Run the test as from a terminal, and as from a script's `&` or nohup: SIGINT ignored in
+    this process, so every child it starts inherits SIG_IGN unless the supervisor resets it."""
+    if request.param == "sigint_default":
+        yield request.param
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield request.param
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_nodes_end_on_sigint_and_a_failed_start_leaves_none(domain_id, tmp_path, inherited_sigint):
+    # The SIGINT comes while the node still imports: ignored, it needed SIGKILL (rc -9).
     env = ros_environment(domain_id)
     supervisor = StackSupervisor([NodeSpec("solo12_terrain_classifier", "heightmap_node")], tmp_path, env)
     with supervisor:
@@ -110,14 +127,15 @@ def _gone(pid: int) -> bool:
         return True
 
 
-def test_a_killed_supervisor_takes_its_children_down():
+def test_a_killed_supervisor_takes_its_children_down(inherited_sigint):
     import subprocess
     import sys
     import textwrap
     import time
 
     # A supervisor process starts a child the way ManagedProcess does, then dies by SIGKILL
-    # (no chance to clean up): the child must get its SIGINT from the kernel and end.
+    # (no chance to clean up): the child must get its SIGINT from the kernel and end, also when
+    # the supervisor was started with SIGINT ignored (the child then inherited SIG_IGN).
     supervisor = textwrap.dedent(
         """
         import subprocess, sys, time

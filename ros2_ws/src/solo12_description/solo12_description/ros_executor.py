@@ -21,11 +21,14 @@ Start-up (run_node) follows one rule set for every node: a Ctrl-C while the
 node is still being built is a clean stop, and a start-up error the node
 declares (bad parameter, missing file) is one line on stderr and one exit,
 never a traceback and never a crash loop under a respawning launch file.
+The stop handlers (solo12_description.stop_signals) go in before rclpy.init and
+the constructor, whatever dispositions were inherited (a node started with `&`
+or nohup inherits SIGINT ignored, and rclpy's own handler only shuts the context
+down under a running constructor); rclpy installs none of its own.
 """
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
@@ -36,39 +39,23 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import uninstall_signal_handlers
+from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
+
+from solo12_description.stop_signals import StopSignals
 
 SPIN_SLICE_S = 0.1
 # A callback can fail a moment before a shutdown from elsewhere shows in context.ok().
 SHUTDOWN_GRACE_S = 0.5
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 NodeT = TypeVar("NodeT", bound=Node)
 
 
-class StopRequest:
+class StopRequest(StopSignals):
     """Set by SIGINT/SIGTERM (installed in the main thread) or by stop()."""
 
-    def __init__(self) -> None:
-        self._event = threading.Event()
-        self.signal_name = ""
-
-    def install(self) -> None:
+    def install(self) -> bool:
         uninstall_signal_handlers()  # rclpy's would shut the context down under running callbacks
-        for sig in STOP_SIGNALS:
-            signal.signal(sig, self._on_signal)
-
-    def _on_signal(self, signum, _frame) -> None:
-        self.signal_name = signal.Signals(signum).name
-        self._event.set()
-        for sig in STOP_SIGNALS:  # a second Ctrl-C forces the exit, should the clean stop hang
-            signal.signal(sig, signal.SIG_DFL)
-
-    def stop(self) -> None:
-        self._event.set()
-
-    def is_set(self) -> bool:
-        return self._event.is_set()
+        return super().install()
 
 
 def spin_until_shutdown(node: Node, stop: StopRequest | None = None) -> None:
@@ -118,18 +105,36 @@ def run_node(
     reason when make_node raises one of startup_errors; 1 when `failed(node)` says the node
     latched a fault while running. Anything else make_node raises is a bug and keeps its traceback.
     """
-    rclpy.init(args=args)
+    # Own handlers before anything else: a signal while rclpy starts or the constructor runs
+    # aborts it (KeyboardInterrupt), and from then on only sets the flag the spin loop polls.
+    stop = StopRequest(interrupting=True)
+    stop.install()
+    node = None
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
+        stop.interrupting = False
     except KeyboardInterrupt:
-        rclpy.try_shutdown()
+        _shutdown(node)
         return
-    except startup_errors as error:
-        if not rclpy.ok():  # a Ctrl-C shut the context down under the constructor: it caused the error
+    except Exception as error:
+        # The stop caused it: a KeyboardInterrupt inside rclpy's C++ comes out as RuntimeError.
+        if stop.is_set():
+            _shutdown(node)
             return
-        print(f"{name}: {error}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        sys.exit(startup_exit_code)
-    spin_until_shutdown(node)
+        if not isinstance(error, startup_errors):
+            raise  # a bug: keeps its traceback
+        if rclpy.ok():  # else a shutdown from elsewhere under the constructor caused the error
+            print(f"{name}: {error}", file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            sys.exit(startup_exit_code)
+        return
+    spin_until_shutdown(node, stop)
     if failed is not None and failed(node):
         sys.exit(1)
+
+
+def _shutdown(node: Node | None) -> None:
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()

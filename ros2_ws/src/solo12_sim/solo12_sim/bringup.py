@@ -9,8 +9,9 @@ each with its own log file, waits until they are up, stands the robot up,
 switches the bridge to walking, drives the cmd_vel script (`--commands`,
 default forward 0.4 m/s 15 s, turn, sideways, stop; scaled to --duration) on
 the terrain course (`--course`, for sim_node and heightmap_node), prints a live status
-line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C,
-writes the tracking plot and prints the summary as its last line:
+line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C or SIGTERM
+(also when started with SIGINT ignored, as `&` and nohup do), writes the tracking plot and
+prints the summary (run_metrics) as its last line:
 
     distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
 
@@ -35,13 +36,13 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
 import sys
 import time
 from datetime import datetime
 from pathlib import Path
 from typing import Protocol
 
+from solo12_description.stop_signals import StopSignals
 from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S
 
 from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
@@ -102,40 +103,18 @@ def status_text(t_s: float, session: StackSession, cmd: tuple[float, float, floa
     )
 
 
-class InterruptFlag:
-    """SIGINT as a flag that the drive loop polls, instead of a KeyboardInterrupt raised wherever
-    the signal lands: inside rclpy's message conversion (pybind) it surfaces as
-    "RuntimeError: Unable to convert call argument" and skips the clean shutdown (measured: 1
-    of the first drive-check runs beside a training run)."""
-
-    def __init__(self) -> None:
-        self.raised = False
-        self._previous = None
-
-    def __enter__(self) -> InterruptFlag:
-        self._previous = signal.signal(signal.SIGINT, self._on_signal)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        signal.signal(signal.SIGINT, self._previous)
-
-    def _on_signal(self, signum, frame) -> None:
-        self.raised = True
-
-
 def drive_course(
     session: StackSession,
     course: CommandSource,
     record: RunRecord,
     status: StatusLine,
     window: list[float],
-    interrupt: InterruptFlag | None = None,
 ) -> str:
     """Follow the command source (sending its commands if it publishes) and record samples.
 
     Returns '' at the end of its duration, or why it stopped early. window gets [start, end]
-    (monotonic s) of the drive, for the loop rate over it. With an interrupt flag, Ctrl-C is
-    raised as KeyboardInterrupt here, between spins, where it cannot land inside rclpy.
+    (monotonic s) of the drive, for the loop rate over it. A Ctrl-C comes out of the client's
+    spin as KeyboardInterrupt (the session's StopSignals), between spins.
     """
     client = session.require_client()
     start = time.monotonic()
@@ -145,8 +124,6 @@ def drive_course(
     stop_at: float | None = None
     reason = ""
     while True:
-        if interrupt is not None and interrupt.raised:
-            raise KeyboardInterrupt
         now = time.monotonic()
         t = now - start
         window[1] = now
@@ -242,7 +219,17 @@ def external_domain(environ: dict[str, str]) -> tuple[int, DomainClaim | None]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    # Ctrl-C and SIGTERM stop the run cleanly from here on, also when this process was started
+    # with SIGINT ignored (`&`, nohup); the client raises them between spins.
+    stop = StopSignals()
+    stop.install()
+    try:
+        return run(parse_args(argv), stop)
+    finally:
+        stop.uninstall()
+
+
+def run(args: argparse.Namespace, stop: StopSignals) -> int:
     external = args.commands == EXTERNAL
     if args.duration is not None and not args.duration > 0.0:
         print(f"--duration must be > 0 s, got {args.duration}", file=sys.stderr)
@@ -262,7 +249,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     node_params.setdefault("sim_node", {}).setdefault("gui", not args.headless)
     session = StackSession(
-        out / "logs", domain_id=domain_id, policy_dir=args.policy, course=args.course, node_params=node_params
+        out / "logs",
+        domain_id=domain_id,
+        policy_dir=args.policy,
+        course=args.course,
+        node_params=node_params,
+        stop=stop,
     )
     print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {out / 'logs'}", flush=True)
     record = RunRecord()
@@ -273,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             "starting sim_node, heightmap_node, classifier_node, policy_node, pd_bridge_node ...", flush=True
         )
+        stop.check()  # a Ctrl-C before any node runs
         session.start()
         print("stack up; standing up", flush=True)
         session.stand_up_and_walk()
@@ -287,9 +280,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         else:
             print(f"walking: cmd_vel script {course.name!r}, {course.duration_s:.0f} s", flush=True)
-        # rclpy.init (session.start) installed its own SIGINT handler; the flag replaces it here.
-        with InterruptFlag() as interrupt:
-            stopped_early = drive_course(session, course, record, status, window, interrupt)
+        stopped_early = drive_course(session, course, record, status, window)
         status.end()
         if stopped_early:
             print(f"course ended early: {stopped_early}", flush=True)
@@ -299,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         exit_code = 1
     except KeyboardInterrupt:
         status.end()
-        print("interrupted: shutting the stack down", flush=True)
+        print(f"interrupted ({stop.signal_name or 'stop requested'}): shutting the stack down", flush=True)
         exit_code = 0
     finally:
         loop_hz = targets_rate_hz(session, window)

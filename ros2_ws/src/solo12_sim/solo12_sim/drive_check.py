@@ -52,6 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from solo12_description.stop_signals import StopSignals
 from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S
 from solo12_teleop.pty_teleop import PtyTeleop
 
@@ -284,7 +285,10 @@ def main(argv: list[str] | None = None, domain_id: int | None = None) -> int:
         claim = DomainClaim()
         domain_id = claim.domain_id
     try:
-        result = run_check(args, domain_id, out)
+        # Ctrl-C/SIGTERM as KeyboardInterrupt also when started with SIGINT ignored (`&`, nohup):
+        # run_check's finally then stops the sim as a user would.
+        with StopSignals(interrupting=True):
+            result = run_check(args, domain_id, out)
     finally:
         if claim is not None:
             claim.release()

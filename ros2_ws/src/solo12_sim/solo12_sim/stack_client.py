@@ -5,6 +5,10 @@ drive and watch the stack the same way. It owns an rclpy context on the given
 domain (never the global one, so a test process can hold several), one node
 and a single-threaded executor that the caller spins through `spin_for` /
 `spin_until` between its own work.
+
+Stopping: with a `stop` (solo12_description.stop_signals.StopSignals), every spin checks it
+between spin_once calls and raises KeyboardInterrupt there, never inside rclpy's message
+conversion (where a raised KeyboardInterrupt turns into pybind's RuntimeError).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
+from solo12_description.stop_signals import StopSignals
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -68,7 +73,14 @@ class Watch:
 
 
 class StackClient:
-    def __init__(self, domain_id: int, name: str = "stack_client", watch_commands: bool = True) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        name: str = "stack_client",
+        watch_commands: bool = True,
+        stop: StopSignals | None = None,
+    ) -> None:
+        self.stop = stop
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
@@ -143,20 +155,25 @@ class StackClient:
         self.ground_height_m = float(np.frombuffer(bytes(msg.data), dtype=np.float32)[_HEIGHT_MAP_CENTRE])
 
     # --- spinning --------------------------------------------------------------------------------
+    def _spin_once(self, timeout_s: float) -> None:
+        if self.stop is not None:
+            self.stop.check()  # KeyboardInterrupt here, between spins
+        self.executor.spin_once(timeout_sec=timeout_s)
+
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
         while True:
             left = deadline - time.monotonic()
             if left <= 0.0:
                 return
-            self.executor.spin_once(timeout_sec=min(left, 0.01))
+            self._spin_once(min(left, 0.01))
 
     def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if predicate():
                 return True
-            self.executor.spin_once(timeout_sec=0.01)
+            self._spin_once(0.01)
         return predicate()
 
     # --- acting ----------------------------------------------------------------------------------

@@ -6,6 +6,13 @@ every node is up (odom, height map, terrain class, bridge state and policy
 targets all arriving), `stand_up_and_walk()` calls pd_bridge/stand_up, waits
 for `standing`, calls pd_bridge/walk and waits for `walking`. Failures raise
 `StackError` with a one-line reason naming the node and the tail of its log.
+
+SIGINT/SIGTERM while a session runs (from start() to stop()) are a flag that its client
+checks between spins and raises there as KeyboardInterrupt, whatever dispositions the
+process inherited (solo12_description.stop_signals): a tool started with `&` still stops,
+and the interrupt never lands inside rclpy's message conversion, where it surfaced as
+"RuntimeError: Unable to convert call argument" (pybullet runner, fig5). The caller's
+`finally: session.stop()` then ends the nodes (SIGINT, wait, SIGKILL).
 """
 
 from __future__ import annotations
@@ -15,6 +22,8 @@ import os
 import time
 from collections.abc import Mapping
 from pathlib import Path
+
+from solo12_description.stop_signals import StopSignals
 
 from solo12_sim.stack_client import StackClient
 from solo12_sim.stack_supervisor import (
@@ -51,6 +60,7 @@ class StackSession:
         node_params: Mapping[str, Mapping[str, object]] | None = None,
         env: Mapping[str, str] | None = None,
         actuator: NodeSpec | None = None,
+        stop: StopSignals | None = None,
     ) -> None:
         """node_params: extra parameters by executable name, e.g. {"sim_node": {"gui": True}}.
 
@@ -59,6 +69,9 @@ class StackSession:
 
         Domain: domain_id if given, else ROS_DOMAIN_ID of env (or os.environ), else a free one
         of DEFAULT_DOMAIN_IDS, held until stop() so two demos on one machine never meet.
+
+        stop: the caller's installed StopSignals (bringup holds one for its whole run); without
+        one, start() installs its own (main thread only) and stop() takes it out again.
         """
         base = dict(os.environ if env is None else env)
         self._claim: DomainClaim | None = None
@@ -76,12 +89,18 @@ class StackSession:
             specs = [actuator if spec.executable == "sim_node" else spec for spec in specs]
         self.supervisor = StackSupervisor(specs, Path(log_dir), self.env)
         self.client: StackClient | None = None
+        self.stop_signals = stop
+        self._own_stop: StopSignals | None = None
 
     # --- lifecycle -------------------------------------------------------------------------------
     def start(self, timeout_s: float = 90.0) -> None:
         """Start every node and wait until the stack publishes what walking needs."""
+        if self.stop_signals is None:
+            self._own_stop = StopSignals()
+            if self._own_stop.install():
+                self.stop_signals = self._own_stop
         self.supervisor.start()
-        self.client = StackClient(self.domain_id, name="stack_operator")
+        self.client = StackClient(self.domain_id, name="stack_operator", stop=self.stop_signals)
         checks = {
             "odom": lambda c: c.odom_age_s() < 0.5,
             "height_map": lambda c: math.isfinite(c.ground_height_m),
@@ -179,6 +198,9 @@ class StackSession:
         codes = self.supervisor.stop_all(sigint_timeout_s)
         if self._claim is not None:
             self._claim.release()
+        if self._own_stop is not None:  # after the nodes ended: a second Ctrl-C meanwhile forces the exit
+            self._own_stop.uninstall()
+            self.stop_signals = self._own_stop = None
         return codes
 
     def __enter__(self) -> StackSession:

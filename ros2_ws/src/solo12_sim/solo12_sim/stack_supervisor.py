@@ -6,7 +6,8 @@ lib/PKG/EXE), runs in its own session (so a Ctrl-C in the terminal reaches
 only the supervisor, which then ends the nodes in order), and writes stdout
 and stderr to its own log file. Stopping is SIGINT (the nodes' clean
 shutdown path), then SIGKILL to the whole process group after a timeout, so
-no node outlives the supervisor.
+no node outlives the supervisor; a node starts with the default SIGINT/SIGTERM
+dispositions whatever the supervisor inherited, so the SIGINT always counts.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from solo12_description.stop_signals import reset_in_child
 
 # Outside the 1..100 range the tests lock, so a demo never lands in a test's graph. Two demos
 # at once on one machine each claim their own id from DEFAULT_DOMAIN_IDS (a file lock each).
@@ -171,7 +174,13 @@ def _interrupt_when_parent_dies() -> None:
     which stops them in order), so without this a supervisor killed by SIGTERM or SIGKILL left
     five orphaned nodes running (seen: `pkill -f evaluation.make_tables`). SIGINT is a clean stop
     for every node. Elsewhere than Linux nothing happens.
+
+    The child also gets the default SIGINT/SIGTERM dispositions back: a supervisor started with
+    `&` or nohup ignores SIGINT, an ignored signal survives exec, and a node still importing
+    would then ignore both this death signal and the supervisor's own stop (measured: heightmap
+    node SIGKILLed after 5 s; a killed supervisor's child left running).
     """
+    reset_in_child()
     if _LIBC is not None:
         _LIBC.prctl(PR_SET_PDEATHSIG, int(signal.SIGINT), 0, 0, 0)
 
