@@ -43,6 +43,9 @@ class FakeRobot:
         self.names = list(C.JOINT_NAMES)
         self.position = C.NOMINAL_JOINT_POS.tolist()
         self.publish_map = True
+        self.map_step = 21 * 4
+        self.map_heights = np.zeros(C.HEIGHT_MAP_SIZE)
+        self.odom_x = 0.0
         self.sent_stamps: list[tuple[int, int]] = []
         self.targets: list[JointState] = []
         node.create_subscription(JointState, "joint_targets", self.targets.append, 10)
@@ -59,12 +62,13 @@ class FakeRobot:
         imu.orientation.w = 1.0
         self.imu_pub.publish(imu)
         odom = Odometry()
+        odom.pose.pose.position.x = self.odom_x
         odom.pose.pose.position.z = 0.215
         odom.pose.pose.orientation.w = 1.0
         self.odom_pub.publish(odom)
         if self.publish_map:
-            img = Image(height=33, width=21, encoding="32FC1", step=21 * 4)
-            img.data = np.zeros(C.HEIGHT_MAP_SIZE, dtype="<f4").tobytes()
+            img = Image(height=33, width=21, encoding="32FC1", step=self.map_step)
+            img.data = np.asarray(self.map_heights, dtype="<f4").tobytes()
             self.map_pub.publish(img)
 
 
@@ -160,6 +164,59 @@ def test_stale_height_map_warns_and_keeps_publishing(domain_id, probe, random_bu
             "latency_ms_p99",
         ):
             assert math.isfinite(float(values[key])), key
+
+
+def _diagnostic_values(diagnostics) -> dict[str, str]:
+    return {kv.key: kv.value for kv in diagnostics[-1].status[0].values} if diagnostics else {}
+
+
+@pytest.mark.parametrize(
+    "spoof, log_text",
+    [
+        ({"map_step": 100}, "rejected height_map: height_map: step 100 bytes, expected 84 (no row padding)"),
+        (
+            {"map_heights": np.full(C.HEIGHT_MAP_SIZE, 1e9)},
+            "rejected height_map: height_map: 693 heights beyond",
+        ),
+    ],
+)
+def test_a_height_map_the_codec_or_the_bounds_refuse_is_rejected_counted_and_the_fallback_used(
+    domain_id, probe, random_bundle, spoof, log_text
+):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    robot = FakeRobot(probe)
+    diagnostics: list[DiagnosticArray] = []
+    probe.node.create_subscription(DiagnosticArray, "diagnostics", diagnostics.append, 10)
+    with start_policy(domain_id, random_bundle) as node:
+        assert probe.spin_until(lambda: len(robot.targets) >= 20, 30.0), node.output()
+        for key, value in spoof.items():
+            setattr(robot, key, value)
+        # Spinning the probe meanwhile: the fake robot publishes from its timer.
+        assert probe.spin_until(lambda: log_text in node.output(), 5.0), node.output()
+        # The last good map ages out: the flat-ground fallback, and targets keep coming.
+        assert probe.spin_until(lambda: "height_map stale" in node.output(), 5.0), node.output()
+        count = len(robot.targets)
+        assert probe.spin_until(lambda: len(robot.targets) >= count + 20, 5.0)
+        assert probe.spin_until(
+            lambda: int(_diagnostic_values(diagnostics).get("rejected_height_map", 0)) > 10, 5.0
+        )
+
+
+def test_odom_far_beyond_any_course_is_rejected_and_stops_the_targets(domain_id, probe, random_bundle):
+    robot = FakeRobot(probe)
+    with start_policy(domain_id, random_bundle) as node:
+        assert probe.spin_until(lambda: len(robot.targets) >= 20, 30.0), node.output()
+        robot.odom_x = 1e9  # finite, so it passed before the bounds
+        text = "rejected odom: odom: position (1e+09, 0, 0.215) m beyond"
+        assert probe.spin_until(lambda: text in node.output(), 5.0), node.output()
+        probe.spin_for(0.3)  # the last good odom is stale (> 0.1 s) by now
+        count = len(robot.targets)
+        probe.spin_for(0.5)
+        assert len(robot.targets) == count, "targets published from a rejected odom"
+        assert "no joint_targets published: stale input: odom" in node.output()
+        robot.odom_x = 2.0
+        assert probe.spin_until(lambda: len(robot.targets) >= count + 20, 5.0), "no recovery on good odom"
 
 
 def _run_policy_node(domain_id: int, bundle_dir) -> subprocess.CompletedProcess:

@@ -123,6 +123,51 @@ def test_bad_imu_odom_height_map_are_rejected():
         rt.on_height_map(np.zeros(10), 0.0)
 
 
+@pytest.mark.parametrize(
+    "position, velocity, match",
+    [
+        ((1e9, 0.0, 0.25), (0.0, 0.0, 0.0), r"odom: position \(1e\+09, 0, 0.25\) m beyond"),
+        ((0.0, -1500.0, 0.25), (0.0, 0.0, 0.0), "beyond"),
+        ((0.0, 0.0, 1e3), (0.0, 0.0, 0.0), "beyond"),
+        ((0.0, 0.0, 0.25), (4.0, 4.0, 0.0), "odom: speed 5.657 m/s beyond 5 m/s"),
+    ],
+)
+def test_finite_but_unphysical_odom_is_rejected_and_ages_out(position, velocity, match):
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    feed(rt, 0.0)
+    with pytest.raises(InputRejected, match=match):
+        rt.on_odom(position, velocity, 0.05)
+    # The rejected odom left the last good one in place, which goes stale as if odom had stopped.
+    rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=None, now_s=0.1)
+    rt.on_imu(IDENTITY_QUAT, (0.0, 0.0, 0.0), 0.1)
+    result = rt.step(0.11)
+    assert result.q_target_rad is None and "odom 110 ms old" in result.reason
+
+
+def test_odom_at_the_edge_of_the_bounds_is_a_measurement():
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt.on_odom((999.0, -999.0, 0.25), (3.0, 0.0, -3.0), 0.0)  # a fast fall: 4.2 m/s
+    rt.on_odom((0.0, 0.0, -0.5), (0.0, 0.0, 0.0), 0.0)  # in a trench
+
+
+def test_unphysical_height_maps_are_rejected_and_the_flat_fallback_follows():
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    with pytest.raises(InputRejected, match=r"693 heights beyond \+-100 m \(first 1e\+09 m at index 0\)"):
+        rt.on_height_map(np.full(C.HEIGHT_MAP_SIZE, 1e9), 0.0)  # no odom yet: the absolute bound
+    feed(rt, 0.0)  # base at z = 0.25 m, terrain at 0.01 m
+    spike = np.full(C.HEIGHT_MAP_SIZE, 0.01)
+    spike[100] = 6.0  # 5.75 m above the base, inside a 1.6 m x 1.0 m map
+    with pytest.raises(InputRejected, match=r"1 heights more than 5 m from the base height 0.25 m"):
+        rt.on_height_map(spike, 0.05)
+    cliff = np.full(C.HEIGHT_MAP_SIZE, 0.01)
+    cliff[:300] = -2.0  # the 2 m drop beside a bridge is real terrain
+    rt.on_height_map(cliff, 0.06)
+    with pytest.raises(InputRejected):
+        rt.on_height_map(np.full(C.HEIGHT_MAP_SIZE, 1e9), 0.1)
+    feed(rt, 0.2, heights=False)  # the good map of t = 0.06 is 140 ms old now: flat-ground fallback
+    assert rt.step(0.2).height_map_stale
+
+
 def test_cmd_vel_goes_through_the_filter():
     rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
     update = rt.on_cmd_vel(5.0, 0.0, 0.0, now_s=0.0)

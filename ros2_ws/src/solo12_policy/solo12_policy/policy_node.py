@@ -31,6 +31,7 @@ from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
 from solo12_description.realtime import set_thread_fifo
 from solo12_description.ros_executor import run_node
+from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
@@ -180,17 +181,12 @@ class PolicyNode(Node):
             self._reject("odom", str(exc))
 
     def _on_height_map(self, msg: Image) -> None:
+        # The topic's one codec (the classifier decodes with it too): layout, step, byte order.
         try:
-            if msg.encoding != "32FC1" or (msg.height, msg.width) != C.HEIGHT_MAP_SHAPE:
-                raise InputRejected(
-                    f"expected 32FC1 {C.HEIGHT_MAP_SHAPE[0]}x{C.HEIGHT_MAP_SHAPE[1]}, "
-                    f"got {msg.encoding} {msg.height}x{msg.width}"
-                )
-            if len(msg.data) != 4 * C.HEIGHT_MAP_SIZE:
-                raise InputRejected(f"expected {4 * C.HEIGHT_MAP_SIZE} bytes, got {len(msg.data)}")
-            dtype = ">f4" if msg.is_bigendian else "<f4"
-            heights = np.frombuffer(bytes(msg.data), dtype=dtype)
+            heights = decode_height_map_image(msg)
             self.runtime.on_height_map(heights, time.monotonic())
+        except HeightMapMessageError as exc:
+            self._reject("height_map", f"height_map: {exc}")
         except InputRejected as exc:
             self._reject("height_map", str(exc))
 

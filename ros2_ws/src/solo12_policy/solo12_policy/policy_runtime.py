@@ -2,7 +2,10 @@
 
 The node's callbacks hand every message to one `on_*` method; each either
 stores the input (with the monotonic time it arrived) or raises InputRejected
-with a one-line reason and leaves the previous good input in place. `step(now_s)`
+with a one-line reason and leaves the previous good input in place. Rejected:
+non-finite values, and odom and height maps beyond the physical bounds of
+solo12_description.sensor_bounds (odom x = 1e9 is finite, but no robot is there);
+a rejected input then ages like a missing one. `step(now_s)`
 then builds the observation the bundle names (solo12_policy.obs_spec), runs the
 policy and returns joint targets q* = NOMINAL_JOINT_POS + ACTION_SCALE_RAD * action,
 or None with the reason why nothing may be published:
@@ -31,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.sensor_bounds import heights_violation, odom_violation
 from solo12_pd_bridge.joint_order import JointNameError, name_permutation, ordered
 
 from solo12_policy import obs_spec
@@ -173,6 +177,9 @@ class PolicyRuntime:
     def on_odom(self, position_m: Sequence[float], lin_vel_body_mps: Sequence[float], now_s: float) -> None:
         pos = _finite("odom.pose.position", position_m, 3)
         vel = _finite("odom.twist.linear", lin_vel_body_mps, 3)
+        violation = odom_violation(pos, vel)
+        if violation:
+            raise InputRejected(f"odom: {violation}")
         with self._lock:
             self._odom = (pos, vel, now_s)
 
@@ -182,6 +189,10 @@ class PolicyRuntime:
             raise InputRejected(f"height_map: expected {C.HEIGHT_MAP_SIZE} heights, got {heights.size}")
         if not np.all(np.isfinite(heights)):
             raise InputRejected(f"height_map: {int(np.sum(~np.isfinite(heights)))} non-finite heights")
+        odom = self._odom  # the latest base height, however old: a map is near the robot or wrong
+        violation = heights_violation(heights, None if odom is None else float(odom[0][2]))
+        if violation:
+            raise InputRejected(f"height_map: {violation}")
         with self._lock:
             self._heights = (heights, now_s)
 
