@@ -1,5 +1,7 @@
 """cmd_vel courses, run metrics (distance, falls, tracking error) and the tracking plot."""
 
+import math
+
 import numpy as np
 import pytest
 from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse
@@ -35,12 +37,26 @@ def test_path_length_ignores_sway_between_half_second_marks():
     assert path_length_m(t, x, y) == pytest.approx(4.0, abs=1e-6)
 
 
-def test_falls_count_onsets_once():
-    roll = np.array([0.0, 0.2, 1.2, 1.5, 0.1, 0.0, 0.0])
-    pitch = np.zeros(7)
-    height = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.05, 0.05])
-    # Onsets: roll crosses 1 rad at index 2, height drops below 0.1 m at index 5 -> 2 falls.
-    assert count_falls(roll, pitch, height) == 2
+def test_a_fall_counts_once_until_the_robot_has_recovered():
+    t = np.arange(0.0, 6.0, 0.02)
+    roll = np.zeros_like(t)
+    height = np.full_like(t, 0.22)
+    # One fall at t = 1 s: it lies there, the roll flickering across 1 rad and the base bobbing
+    # across 0.10 m (what gave falls=6 for one real fall), then it is stood up at t = 3 s.
+    lying = (t >= 1.0) & (t < 3.0)
+    roll[lying] = 1.0 + 0.05 * np.sign(np.sin(2 * np.pi * 5.0 * t[lying]))
+    height[lying] = 0.10 + 0.02 * np.sign(np.cos(2 * np.pi * 3.0 * t[lying]))
+    assert count_falls(t, roll, np.zeros_like(t), height) == 1
+    # Falling again 0.5 s after it is up: the same episode (not upright for 1 s yet).
+    again = roll.copy()
+    again[(t >= 3.5) & (t < 3.6)] = 1.3
+    assert count_falls(t, again, np.zeros_like(t), height) == 1
+    # Falling again 2 s after it is up: a second fall.
+    later = roll.copy()
+    later[t >= 5.0] = 1.3
+    assert count_falls(t, later, np.zeros_like(t), height) == 2
+    # Down to the end: once.
+    assert count_falls(t, np.where(t > 1.0, 1.5, 0.0), np.zeros_like(t), height) == 1
 
 
 def test_settled_mask_skips_one_second_after_each_step():
@@ -72,7 +88,44 @@ def test_summary_line_hand_computed():
     assert summary.terrain_classes == ("flat",)
     assert summary.line() == (
         f"distance_m=1.50 falls=0 vx_err_mps={summary.vx_err_mps:.3f} yaw_err_radps=0.000 "
-        "loop_hz=99.8 terrain_classes=flat"
+        "loop_hz=99.8 terrain_classes=flat ignored_samples=0 unknown_terrain=0"
+    )
+
+
+def test_spoofed_topics_do_not_reach_the_summary_line():
+    honest = summarise(_walk_record(0.3), loop_hz=99.8)
+    record = _walk_record(0.3)
+    rng = np.random.default_rng(0)
+    for i in range(0, len(record), 3):  # a spoofer's terrain names on every third sample
+        record.terrain[i] = "lava" + "".join(rng.choice(list("abcdefgh"), 20))
+    record.terrain[500] = "stairs"
+    record.meas[200] = (float("nan"), 0.0, 0.0)  # NaN odom twist
+    record.meas[210] = (0.0, 0.0, float("inf"))
+    record.x_m[300] = 1e9  # odom x = 1e9: finite, not a place
+    record.roll_rad[400] = float("nan")
+    summary = summarise(record, loop_hz=99.8)
+    line = summary.line()
+    assert summary.terrain_classes == ("flat", "stairs")
+    # 334 spoofed names, two of them on ignored samples (210, 300).
+    assert summary.ignored_samples == 4 and summary.unknown_terrain == 332
+    assert math.isfinite(summary.vx_err_mps) and summary.vx_err_mps == pytest.approx(
+        honest.vx_err_mps, abs=2e-3
+    )
+    assert summary.distance_m == pytest.approx(honest.distance_m, abs=1e-6)
+    assert summary.falls == 0
+    assert "terrain_classes=flat+stairs ignored_samples=4 unknown_terrain=332" in line
+    assert len(line) < 200
+
+
+def test_a_record_of_nothing_believable_summarises_to_zeros():
+    record = RunRecord()
+    record.add(0.0, float("nan"), 0.0, 0.2, 0.0, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), "moon")
+    summary = summarise(record, loop_hz=0.0)
+    assert (summary.distance_m, summary.falls, summary.ignored_samples, summary.terrain_classes) == (
+        0.0,
+        0,
+        1,
+        (),
     )
 
 

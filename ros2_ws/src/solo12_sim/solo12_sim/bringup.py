@@ -14,6 +14,7 @@ line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C or SIG
 prints the summary (run_metrics) as its last line:
 
     distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
+    ignored_samples=... unknown_terrain=...
 
 `--commands external` (`make sim`) drives nothing: the robot stands walking-ready and
 /cmd_vel from any publisher (`make teleop`, `ros2 topic pub`, a planner) drives it;

@@ -29,7 +29,10 @@ Meanwhile it watches odom, the bridge state, /cmd_vel and the sim's real-time fa
 Last line, key=value:
 
     distance_m=... falls=... sim_rtf=... release_zero_cmd_s=... release_stop_s=...
-    quiet_stop_s=... cmd_vel_timeout_s=... teleop_rc=... sim_rc=... ok=true|false
+    quiet_stop_s=... cmd_vel_timeout_s=... teleop_rc=... sim_rc=... ignored_msgs=... ok=true|false
+
+ignored_msgs: odom, cmd_vel and diagnostics messages the observer left out (non-finite, beyond
+the sensor bounds, unparsable), none of which moved a figure.
 
 ok (exit 0): distance over MIN_DISTANCE_M, no fall, the bridge walking throughout, the
 zero sent within the cmd_vel timeout of the release, the robot standing within
@@ -157,6 +160,7 @@ class CheckResult:
     teleop_rc: int | None = None
     sim_rc: int | None = None
     sim_summary: str = ""
+    ignored_msgs: int = 0  # odom, cmd_vel, diagnostics the observer did not believe (drive_observer)
     error: str = ""
 
     @property
@@ -178,7 +182,8 @@ class CheckResult:
             f"distance_m={self.distance_m:.2f} falls={self.falls} sim_rtf={self.sim_rtf:.2f} "
             f"release_zero_cmd_s={self.release_zero_cmd_s:.2f} release_stop_s={self.release_stop_s:.2f} "
             f"quiet_stop_s={self.quiet_stop_s:.2f} cmd_vel_timeout_s={self.cmd_vel_timeout_s:g} "
-            f"teleop_rc={self.teleop_rc} sim_rc={self.sim_rc} ok={str(self.ok).lower()}"
+            f"teleop_rc={self.teleop_rc} sim_rc={self.sim_rc} ignored_msgs={self.ignored_msgs} "
+            f"ok={str(self.ok).lower()}"
         )
 
 
@@ -243,6 +248,7 @@ def run_check(args: argparse.Namespace, domain_id: int, out: Path) -> CheckResul
         result.error = str(exc)
     finally:
         if observer is not None:
+            result.ignored_msgs = sum(observer.ignored.values())
             observer.close()
         sim.send_sigint()  # the user's Ctrl-C
         if not sim.wait(SIM_STOP_TIMEOUT_S):

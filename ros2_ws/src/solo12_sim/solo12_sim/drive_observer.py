@@ -6,6 +6,11 @@ message in Python's executor): on a loaded 2-core machine each extra callback is
 stack's 0.25 s watchdogs miss, and the check's first versions tripped them. So: four
 subscriptions, rclpy's C++ EventsExecutor (see solo12_description.ros_executor), and every
 message stored with its receive time in the callback, with no sampling loop.
+
+It keeps only what can be a measurement: odom finite and within solo12_description.sensor_bounds,
+finite cmd_vel, a real-time factor that parses as a finite number. Anything else is counted
+in `ignored` (by topic), so a spoofed or broken message neither moves a figure nor ends the
+check with an exception in a callback.
 """
 
 from __future__ import annotations
@@ -20,9 +25,12 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from solo12_description.sensor_bounds import odom_violation
 from std_msgs.msg import String
 
 SPIN_SLICE_S = 0.05
+# A real-time factor beyond this is no measurement (the sim runs paced at about 1).
+RTF_BOUND = 100.0
 
 
 class DriveObserver:
@@ -36,6 +44,7 @@ class DriveObserver:
         self.cmd_vel: list[tuple[float, float, float, float]] = []  # (s, vx, vy, yaw rate)
         self.rtf: list[tuple[float, float]] = []  # (s, sim real-time factor over the second before)
         self.bridge_state = ""
+        self.ignored: dict[str, int] = {}  # topic -> messages not believed
         latched = QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
         )
@@ -46,12 +55,23 @@ class DriveObserver:
         node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
 
     # --- callbacks -------------------------------------------------------------------------------
+    def _ignore(self, topic: str) -> None:
+        self.ignored[topic] = self.ignored.get(topic, 0) + 1
+
     def _on_odom(self, msg: Odometry) -> None:
-        p = msg.pose.pose.position
+        p, v = msg.pose.pose.position, msg.twist.twist.linear
+        values = (p.x, p.y, p.z, v.x, v.y, v.z)
+        if not all(math.isfinite(x) for x in values) or odom_violation(values[:3], values[3:]):
+            self._ignore("odom")
+            return
         self.odom.append((time.monotonic(), p.x, p.y))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        self.cmd_vel.append((time.monotonic(), msg.linear.x, msg.linear.y, msg.angular.z))
+        cmd = (msg.linear.x, msg.linear.y, msg.angular.z)
+        if not all(math.isfinite(x) for x in cmd):
+            self._ignore("cmd_vel")
+            return
+        self.cmd_vel.append((time.monotonic(), *cmd))
 
     def _on_bridge_state(self, msg: String) -> None:
         self.bridge_state = msg.data
@@ -60,8 +80,16 @@ class DriveObserver:
         for status in msg.status:
             if status.name == "sim":
                 values = {kv.key: kv.value for kv in status.values}
-                if "real_time_factor" in values:
-                    self.rtf.append((time.monotonic(), float(values["real_time_factor"])))
+                if "real_time_factor" not in values:
+                    continue
+                try:
+                    rtf = float(values["real_time_factor"])
+                except ValueError:
+                    rtf = math.nan
+                if not 0.0 <= rtf <= RTF_BOUND:
+                    self._ignore("diagnostics")
+                    continue
+                self.rtf.append((time.monotonic(), rtf))
 
     # --- reading ---------------------------------------------------------------------------------
     def odom_arrays(self, start_s: float = -math.inf, end_s: float = math.inf):

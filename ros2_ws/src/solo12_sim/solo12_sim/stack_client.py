@@ -6,6 +6,11 @@ domain (never the global one, so a test process can hold several), one node
 and a single-threaded executor that the caller spins through `spin_for` /
 `spin_until` between its own work.
 
+What it shows is what an operator's summary prints, so it keeps only what can be true:
+odom that is finite and within solo12_description.sensor_bounds, height maps the topic's
+codec decodes (and within the bounds), terrain classes the classifier can output. Anything
+else is counted in `watch.ignored` (by topic) and the previous value stays.
+
 Stopping: with a `stop` (solo12_description.stop_signals.StopSignals), every spin checks it
 between spin_once calls and raises KeyboardInterrupt there, never inside rclpy's message
 conversion (where a raised KeyboardInterrupt turns into pybind's RuntimeError).
@@ -18,7 +23,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
@@ -27,7 +31,10 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
+from solo12_description.sensor_bounds import heights_violation, odom_violation
 from solo12_description.stop_signals import StopSignals
+from solo12_terrain_classifier.classes import TERRAIN_CLASSES
+from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -70,6 +77,7 @@ class Watch:
     non_finite_joint_targets: int = 0
     bridge_states: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
+    ignored: dict[str, int] = field(default_factory=dict)  # topic -> messages not believed (see module doc)
 
 
 class StackClient:
@@ -115,8 +123,17 @@ class StackClient:
         self._reset_client = node.create_client(Trigger, "sim/reset")
 
     # --- callbacks -------------------------------------------------------------------------------
+    def _ignore(self, topic: str) -> None:
+        self.watch.ignored[topic] = self.watch.ignored.get(topic, 0) + 1
+
     def _on_odom(self, msg: Odometry) -> None:
         p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z, t.angular.z)
+        if not all(math.isfinite(v) for v in values) or odom_violation(
+            (p.x, p.y, p.z), (t.linear.x, t.linear.y, t.linear.z)
+        ):
+            self._ignore("odom")
+            return
         roll, pitch, yaw = roll_pitch_yaw(q.x, q.y, q.z, q.w)
         self.base = BaseState(
             time.monotonic(), p.x, p.y, p.z, roll, pitch, yaw, t.linear.x, t.linear.y, t.angular.z
@@ -128,6 +145,9 @@ class StackClient:
         self.base_contact = bool(msg.data)
 
     def _on_terrain(self, msg: String) -> None:
+        if msg.data not in TERRAIN_CLASSES:
+            self._ignore("terrain_type")
+            return
         self.terrain_class = msg.data
 
     def _on_bridge_state(self, msg: String) -> None:
@@ -150,9 +170,16 @@ class StackClient:
             self.watch.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
     def _on_height_map(self, msg: Image) -> None:
-        if msg.encoding != "32FC1" or len(msg.data) != 4 * C.HEIGHT_MAP_SIZE:
+        try:
+            heights = decode_height_map_image(msg)
+        except HeightMapMessageError:
+            self._ignore("height_map")
             return
-        self.ground_height_m = float(np.frombuffer(bytes(msg.data), dtype=np.float32)[_HEIGHT_MAP_CENTRE])
+        base_z = self.base.z_m if math.isfinite(self.base.z_m) else None
+        if heights_violation(heights, base_z):
+            self._ignore("height_map")
+            return
+        self.ground_height_m = float(heights[_HEIGHT_MAP_CENTRE])
 
     # --- spinning --------------------------------------------------------------------------------
     def _spin_once(self, timeout_s: float) -> None:
