@@ -170,6 +170,28 @@ def test_stale_targets_while_walking_latch_damping(domain_id, probe):
         assert float(values["joint_states_hz"]) > 0 and float(values["joint_commands_hz"]) > 0
 
 
+def test_1e6_targets_while_walking_latch_damping_with_the_reason(domain_id, probe):
+    """The issue's spoof: 1e6 targets were clipped to the limits and accepted, the bridge kept
+    reporting walking. Now the first one is implausible (faster than any joint may move)."""
+    fake = FakeRobotAndPolicy(probe)
+    with _start(domain_id, standup_duration_s=0.3, target_timeout_s=0.5) as bridge:
+        assert fake.wait_state("passive"), bridge.output()
+        assert fake.call("stand_up").success
+        assert fake.wait_state("standing"), bridge.output()
+        fake.target = C.NOMINAL_JOINT_POS.copy()
+        probe.spin_for(0.1)
+        assert fake.call("walk").success
+        assert fake.wait_state("walking"), bridge.output()
+        probe.spin_for(0.2)
+        fake.target = np.full(12, 1e6)
+        assert fake.wait_state("damping", 5.0), bridge.output()
+        assert "walking -> damping: implausible joint_targets: FL_KFE moved 1e+06 rad in" in bridge.output()
+        fake.raw_commands.clear()
+        probe.spin_for(0.2)
+        assert all(np.all(c.kp == 0) and not np.any(c.q_ref) for c in fake.commands())
+        assert bridge.stop() == 0, bridge.output()
+
+
 def test_bad_targets_and_joint_states_are_rejected_logged_and_never_forwarded(domain_id, probe):
     fake = FakeRobotAndPolicy(probe)
     with _start(domain_id, standup_duration_s=0.3, target_timeout_s=2.0) as bridge:

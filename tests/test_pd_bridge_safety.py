@@ -99,7 +99,7 @@ def test_walk_only_from_standing_and_only_with_fresh_targets():
 def test_walking_forwards_targets_clipped_to_limits_with_policy_gains():
     sm, t = walking_machine()
     target = C.NOMINAL_JOINT_POS.copy()
-    target[0] = 2.5  # FL_HAA beyond its +1.2 rad limit
+    target[0] = 1.5  # FL_HAA beyond its +1.2 rad limit (1.2 rad from 0.3: within the rate limit)
     target[2] = -1.0
     t += 0.01
     assert sm.on_targets(t, NAMES, target) is None
@@ -317,3 +317,88 @@ def test_config_rejects_non_positive_or_non_finite_values():
         SafetyConfig(target_timeout_s=0.0)
     with pytest.raises(ValueError, match="tilt_limit_rad"):
         SafetyConfig(tilt_limit_rad=math.nan)
+
+
+def walk_targets(sm: SafetyStateMachine, t: float, targets, period_s: float = 0.01) -> float:
+    """Feed targets (and fresh sensors) one policy period apart, stepping; the last time."""
+    for target in targets:
+        t = round(t + period_s, 6)
+        sm.on_targets(t, NAMES, target)
+        feed_sensors(sm, t)
+        sm.step(t)
+    return t
+
+
+def test_a_target_faster_than_the_joint_velocity_limit_latches_damping_on_arrival():
+    """80 rad/s over at least 20 ms: 1.6 rad between two targets 10 ms apart is the limit."""
+    sm, t = walking_machine()
+    target = C.NOMINAL_JOINT_POS.copy()
+    target[2] += 1.6  # FL_KFE 1.6 rad in 10 ms: exactly the limit
+    t = walk_targets(sm, t, [target])
+    assert sm.state is State.WALKING
+    target = target.copy()
+    target[2] += 1.61
+    reason = sm.on_targets(t + 0.01, NAMES, target)
+    assert (
+        reason
+        == "implausible joint_targets: FL_KFE moved 1.61 rad in 10 ms (limit 80 rad/s over at least 20 ms)"
+    )
+    assert sm.state is State.DAMPING and sm.last_fault == reason  # on arrival, not at the next step
+    assert sm.transitions[-1].reason == reason
+    assert sm.rejected_counts["joint_targets"] == 1
+    np.testing.assert_array_equal(sm.step(t + 0.01).kp, 0.0)
+
+
+def test_after_a_gap_the_rate_allows_the_distance_a_joint_can_cover():
+    sm, t = walking_machine()  # last target at 1.5 s
+    target = C.NOMINAL_JOINT_POS.copy()
+    target[1] -= 3.0  # FL_HFE 3 rad after 45 ms: 80 rad/s x 45 ms = 3.6 rad allowed
+    feed_sensors(sm, 1.545)
+    assert sm.on_targets(1.545, NAMES, target) is None
+    assert sm.step(1.545) is not None and sm.state is State.WALKING
+
+
+def test_1e6_targets_latch_damping_at_the_first_one():
+    sm, t = walking_machine()
+    t = walk_targets(sm, t, [C.NOMINAL_JOINT_POS] * 3)
+    assert "implausible joint_targets" in sm.on_targets(t + 0.01, NAMES, np.full(12, 1e6))
+    assert sm.state is State.DAMPING
+    np.testing.assert_array_equal(sm.step(t + 0.01).q_ref, 0.0)  # damping: nothing of the 1e6 forwarded
+
+
+def test_implausible_targets_before_walking_are_rejected_and_not_kept():
+    sm = standing_machine()
+    assert sm.on_targets(1.5, NAMES, C.NOMINAL_JOINT_POS) is None
+    assert sm.on_targets(1.51, NAMES, np.full(12, 1e6)) is not None
+    assert sm.state is State.STANDING  # targets drive nothing while standing: rejected, no fault
+    # The next target is judged against the rejected one: rejected too; then they are plausible again.
+    assert sm.on_targets(1.52, NAMES, C.NOMINAL_JOINT_POS) is not None
+    assert sm.on_targets(1.53, NAMES, C.NOMINAL_JOINT_POS) is None
+    assert sm.rejected_counts["joint_targets"] == 2
+
+
+def test_persistent_saturation_while_walking_latches_damping():
+    """A target beyond its limit for more than 0.5 s of walking; shorter stretches are normal walking."""
+    sm, t = walking_machine()
+    pinned = C.NOMINAL_JOINT_POS.copy()
+    pinned[6] = 1.25  # HL_HAA beyond its 1.2 rad limit, as the flat policy does for up to 59 ms
+    t = walk_targets(sm, t, [pinned] * 20 + [C.NOMINAL_JOINT_POS])  # 0.2 s, then inside again
+    t = walk_targets(sm, t, [pinned] * 50)  # saturated since the first of these, 0.49 s ago
+    assert sm.state is State.WALKING
+    t = walk_targets(sm, t, [pinned] * 2)
+    assert sm.state is State.DAMPING
+    assert sm.last_fault == (
+        "joint_targets saturated: HL_HAA target 1.25 rad beyond its +1.2 rad limit for 0.50 s (limit 0.5 s)"
+    )
+
+
+def test_saturation_counts_from_the_start_of_walking():
+    sm = standing_machine()
+    pinned = C.NOMINAL_JOINT_POS.copy()
+    pinned[2] = -3.3  # FL_KFE beyond -3.1 while standing (the policy runs, its targets drive nothing)
+    t = walk_targets(sm, 1.5, [pinned] * 100)
+    assert sm.request("walk", t)[0]
+    t = walk_targets(sm, t, [pinned] * 49)
+    assert sm.state is State.WALKING  # 0.49 s of walking, though saturated for 1.5 s
+    t = walk_targets(sm, t, [pinned] * 2)
+    assert sm.state is State.DAMPING and "FL_KFE target -3.3 rad beyond its -3.1 rad limit" in sm.last_fault

@@ -34,6 +34,9 @@ SAFETY_PARAMETERS = {
     "imu_timeout_s": "imu older than this in an active state -> damping (s)",
     "tilt_limit_rad": "|roll| or |pitch| beyond this -> damping (rad)",
     "standup_duration_s": "interpolation time from the measured pose to the nominal pose (s)",
+    "target_rate_limit_rad_s": "targets moving faster than this: rejected, damping while walking (rad/s)",
+    "target_rate_window_s": "the target rate is taken over at least this time (s)",
+    "target_saturation_timeout_s": "a target beyond its joint limit this long while walking -> damping (s)",
 }
 
 
@@ -98,10 +101,12 @@ class PdBridgeNode(Node):
 
     def _on_targets(self, msg: JointState) -> None:
         self._counts["joint_targets"] += 1
+        was_walking = self._safety.state is State.WALKING
         reason = self._safety.on_targets(time.monotonic(), msg.name, msg.position)
         self._log_rejection("joint_targets", reason)
-        if reason is None and self._safety.state is State.WALKING:
-            self._publish_command(self._safety.step(time.monotonic()))  # no timer delay on fresh targets
+        # No timer delay on fresh targets, nor on the damping an implausible one latched.
+        if was_walking and (reason is None or self._safety.state is not State.WALKING):
+            self._publish_command(self._safety.step(time.monotonic()))
 
     def _log_rejection(self, source: str, reason: str | None) -> None:
         if reason is None:

@@ -20,11 +20,27 @@ Requests (`request(name, now_s)` -> (accepted, message)):
 Faults, checked at every step in the active states (standing_up, standing, walking), each
 latches damping with a reason: joint states older than joint_state_timeout_s (20 ms), IMU
 older than imu_timeout_s, |roll| or |pitch| above tilt_limit_rad, and, while walking, targets
-older than target_timeout_s (50 ms). A bad message (non-finite value, wrong joint names or
-count, broken quaternion) is rejected by its `on_*` method with a one-line reason and never
-stored, so it is never forwarded; if only bad messages keep coming, the input's watchdog
-fires and the damping reason names the last rejection. Every transition carries a reason and
-goes to `on_transition` and `transitions`.
+older than target_timeout_s (50 ms) or implausible ones (below). A bad message (non-finite
+value, wrong joint names or count, broken quaternion) is rejected by its `on_*` method with a
+one-line reason and never stored, so it is never forwarded; if only bad messages keep coming,
+the input's watchdog fires and the damping reason names the last rejection. Every transition
+carries a reason and goes to `on_transition` and `transitions`.
+
+Target plausibility (the policy's q*, before clipping to the joint limits):
+- rate: a target further from the previous one than target_rate_limit_rad_s (80 rad/s, the
+  joint velocity at which the hardware trips its safety) times the time between them, that
+  time taken as at least target_rate_window_s (20 ms, two policy periods: a tick that comes
+  early after a late one is not a fast one), so at least 1.6 rad. Such a target is rejected
+  (and the next is judged against it); while walking it latches damping on arrival. Measured
+  with the shipped bundles walking in the sim stack on a loaded 2-core machine (flat on the
+  demo, yaw and square cmd_vel courses, adaptive on all_but_inclines, rough on inclines_stairs:
+  10,659 targets as a subscriber received them): at most 0.43 rad between targets up to 20 ms
+  apart, at most 14 rad/s over longer gaps (up to 1.0 rad after 0.1-0.5 s stalls of the policy);
+  no target used more than 27 % of this allowance.
+- saturation: a joint's target beyond its limit for longer than target_saturation_timeout_s
+  (0.5 s) of walking latches damping: the policy is then pinned against a limit, or someone
+  else is publishing. Measured as above: the flat bundle's HL_HAA target lies beyond 1.2 rad
+  for 0.14-0.18 % of the targets, at most 59 ms at a stretch; the other bundles' never.
 
 A watchdog only counts time the watcher was awake: when `step` itself comes late (more than
 step_period_s after the previous step, e.g. the process was descheduled on a loaded machine),
@@ -74,6 +90,9 @@ class SafetyConfig:
     walk_kp: float = C.KP_NM_PER_RAD
     walk_kd: float = C.KD_NM_S_PER_RAD
     safety_kd: float = C.SAFETY_KD_NM_S_PER_RAD
+    target_rate_limit_rad_s: float = C.MAX_JOINT_VELOCITY_RAD_S  # faster-moving targets: implausible
+    target_rate_window_s: float = 0.02  # the rate is taken over at least this time (two policy periods)
+    target_saturation_timeout_s: float = 0.5  # a target beyond its joint limit this long -> damping
     step_period_s: float = 0.005  # how often step() is meant to run (the bridge's 200 Hz timer)
 
     def __post_init__(self) -> None:
@@ -123,6 +142,12 @@ class SafetyStateMachine:
         self._imu_time_s: float | None = None
         self._q_target: np.ndarray | None = None
         self._target_time_s: float | None = None
+        # Plausibility: the previous well-formed target (raw) and when it came; since when each
+        # joint's target lies beyond its limit (nan: inside), counted from the walk's start.
+        self._previous_target: tuple[float, np.ndarray] | None = None
+        self._saturated_since_s = np.full(C.NUM_JOINTS, np.nan)
+        self._raw_target = np.zeros(C.NUM_JOINTS)
+        self._walk_start_s = 0.0
         # Stand-up interpolation: start pose and time.
         self._standup_from: np.ndarray = C.NOMINAL_JOINT_POS.copy()
         self._standup_start_s = 0.0
@@ -169,10 +194,38 @@ class SafetyStateMachine:
             q = ordered(position, perm, len(names), "position")
         except (JointNameError, ValueError) as error:
             return self._reject("joint_targets", str(error))
+        jump = self._implausible_jump(now_s, q)
+        self._previous_target = (now_s, q)  # the next one is judged against this one, kept or not
+        if jump is not None:
+            if self._state is State.WALKING:
+                self.last_fault = jump
+                self._enter(State.DAMPING, now_s, jump)
+            return self._reject("joint_targets", jump)
+        beyond = (q < C.JOINT_LOWER_LIMITS) | (q > C.JOINT_UPPER_LIMITS)
+        first = np.isnan(self._saturated_since_s)
+        self._saturated_since_s = np.where(beyond, np.where(first, now_s, self._saturated_since_s), np.nan)
+        self._raw_target = q
         self._q_target = clip_to_joint_limits(q)
         self._target_time_s = now_s
         self._rejected_since_accept.pop("joint_targets", None)
         return None
+
+    def _implausible_jump(self, now_s: float, q: np.ndarray) -> str | None:
+        """Why target q moves faster than any joint may, or None (module docstring: rate)."""
+        if self._previous_target is None:
+            return None
+        previous_s, previous_q = self._previous_target
+        cfg = self.config
+        window_s = max(now_s - previous_s, cfg.target_rate_window_s)
+        step = np.abs(q - previous_q)
+        j = int(np.argmax(step))
+        if step[j] <= cfg.target_rate_limit_rad_s * window_s:
+            return None
+        return (
+            f"implausible joint_targets: {C.JOINT_NAMES[j]} moved {step[j]:.3g} rad in "
+            f"{1e3 * (now_s - previous_s):.0f} ms (limit {cfg.target_rate_limit_rad_s:g} rad/s "
+            f"over at least {1e3 * cfg.target_rate_window_s:.0f} ms)"
+        )
 
     def _reject(self, source: str, reason: str) -> str:
         self.rejected_counts[source] += 1
@@ -266,7 +319,23 @@ class SafetyStateMachine:
                 return self._with_rejection(
                     f"joint_targets stale ({_describe_age(age)} > {limit_ms:.0f} ms)", "joint_targets"
                 )
+            return self._saturation_fault(now_s)
         return None
+
+    def _saturation_fault(self, now_s: float) -> str | None:
+        """A joint's target beyond its limit for too long while walking, or None."""
+        # Counted from the walk's start at the earliest; nan (inside the limits) stays nan.
+        held_s = now_s - np.maximum(self._saturated_since_s, self._walk_start_s)
+        if not np.any(held_s > self.config.target_saturation_timeout_s):
+            return None
+        j = int(np.nanargmax(held_s))
+        high = self._raw_target[j] > C.JOINT_UPPER_LIMITS[j]
+        limit = C.JOINT_UPPER_LIMITS[j] if high else C.JOINT_LOWER_LIMITS[j]
+        return (
+            f"joint_targets saturated: {C.JOINT_NAMES[j]} target {self._raw_target[j]:.3g} rad beyond "
+            f"its {limit:+g} rad limit for {held_s[j]:.2f} s "
+            f"(limit {self.config.target_saturation_timeout_s:g} s)"
+        )
 
     def _sensor_problem(self, now_s: float, late_s: float = 0.0) -> str | None:
         cfg = self.config
@@ -297,6 +366,8 @@ class SafetyStateMachine:
     def _enter(self, target: State, now_s: float, reason: str) -> None:
         transition = Transition(now_s, self._state, target, reason)
         self._state = target
+        if target is State.WALKING:
+            self._walk_start_s = now_s
         self.transitions.append(transition)
         if self._on_transition is not None:
             self._on_transition(transition)
