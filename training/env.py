@@ -343,8 +343,7 @@ class Solo12Env(VecEnv):
 
     def _heights(self, res: StepResult, env_ids: np.ndarray | None = None) -> np.ndarray:
         qpos = res.qpos if env_ids is None else res.qpos[env_ids]
-        yaw = quat_wxyz_to_rpy(qpos[:, 3:7])[:, 2]
-        return self.terrain.sample_height_map(qpos[:, :2], yaw)
+        return self.terrain.sample_height_map(qpos[:, :2], qpos[:, 3:7])
 
     def _with_class_noise(self, raw_class_ids: np.ndarray) -> np.ndarray:
         """Paper Table III: a share of envs gets a random class instead of the classifier's."""

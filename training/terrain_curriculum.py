@@ -55,7 +55,7 @@ class FlatTerrain:
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
         return np.zeros(len(xy_m))
 
-    def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
+    def sample_height_map(self, base_xy_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
         return np.zeros((len(base_xy_m), HEIGHT_MAP_SIZE), dtype=np.float32)
 
     def kit_positions(self, levels: np.ndarray, cols: np.ndarray) -> np.ndarray | None:
@@ -151,8 +151,9 @@ class MatrixTerrain:
         x, y = xy_m[:, 0], xy_m[:, 1]
         return (x < x0 + m) | (x > x1 - m) | (y < y0 + m) | (y > y1 - m)
 
-    def sample_height_map(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
-        return self.sampler.sample(base_xy_m, yaw_rad)
+    def sample_height_map(self, base_xy_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
+        """Heights around bases (N, 2) with MuJoCo (w x y z) orientations (N, 4)."""
+        return self.sampler.sample_around(base_xy_m, base_quat_wxyz, quat_order="wxyz")
 
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
         return np.asarray(self.classifier.classify(height_maps_m), dtype=np.int64)

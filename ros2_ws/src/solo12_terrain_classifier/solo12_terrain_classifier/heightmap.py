@@ -3,7 +3,9 @@
 Grid points are solo12_description.constants.HEIGHT_MAP_X_M (forward, 33) x
 HEIGHT_MAP_Y_M (left, 21), flattened with y fastest (index = ix * 21 + iy),
 rotated by the base yaw only (roll and pitch ignored, as in legged_gym) and
-shifted to the base position. Values are absolute terrain heights (m),
+shifted to the base position. `sample_around` takes the base orientation as a
+quaternion and takes its yaw from solo12_description.orientation, the one yaw
+the height-map node, the training env and the evaluators share. Values are absolute terrain heights (m),
 bilinear on the heightfield, clamped to its edge outside it (HeightField's rule).
 
 The training env calls this for thousands of envs every step and the node for
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 from solo12_description.constants import HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
+from solo12_description.orientation import yaw_from_quaternion
 
 from solo12_terrain_classifier.heightfield import HeightField
 
@@ -52,6 +55,11 @@ class HeightMapSampler:
         coeffs[..., 3] = h[1:, 1:] - h[1:, :-1] - h[:-1, 1:] + h[:-1, :-1]
         # Viewed as one 16-byte element per cell: one take() fetches all four.
         self._coeffs = coeffs.reshape(-1, 4).view(np.complex128).ravel()
+
+    def sample_around(self, base_xy_m: np.ndarray, base_quat: np.ndarray, quat_order: str) -> np.ndarray:
+        """(N, num_points) heights around bases (N, 2) with world <- base quaternions (N, 4) stored
+        in quat_order ("wxyz": MuJoCo, "xyzw": ROS); the grid turns with the base yaw only."""
+        return self.sample(base_xy_m, yaw_from_quaternion(base_quat, quat_order))
 
     def sample(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
         """(N, num_points) float32 terrain heights (m) around bases (N, 2) with yaws (N,)."""

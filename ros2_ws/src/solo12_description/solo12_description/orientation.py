@@ -1,0 +1,40 @@
+"""Base yaw from a world <- base quaternion, in either storage order (one function for every user).
+
+ROS messages and PyBullet store quaternions x y z w, MuJoCo w x y z (docs/interfaces.md,
+"Frames and conventions"). The height map is yaw-aligned, so the height-map node, the sampler,
+the training env and the evaluators all need the base yaw; they take it from here, naming the
+order they hold, so a swapped order cannot slip in silently.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+QUATERNION_ORDERS = ("wxyz", "xyzw")
+
+
+def quaternion_components(
+    quat: np.ndarray, order: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(w, x, y, z) of quaternions (..., 4) stored in `order` ("wxyz": MuJoCo, "xyzw": ROS)."""
+    q = np.asarray(quat, dtype=np.float64)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quaternion has shape {q.shape}, expected (..., 4) in {order} order")
+    if order == "wxyz":
+        w, x, y, z = np.moveaxis(q, -1, 0)
+    elif order == "xyzw":
+        x, y, z, w = np.moveaxis(q, -1, 0)
+    else:
+        raise ValueError(f"quaternion order {order!r}: expected one of {QUATERNION_ORDERS}")
+    return w, x, y, z
+
+
+def yaw_from_quaternion(quat: np.ndarray, order: str) -> np.ndarray:
+    """Yaw (rad, ZYX Euler, in (-pi, pi]) of world <- base quaternions (..., 4) -> (...).
+
+    The homogeneous form atan2(2 (w z + x y), w^2 + x^2 - y^2 - z^2) equals the usual
+    1 - 2 (y^2 + z^2) denominator on unit quaternions and ignores the length, so an IMU
+    quaternion that drifted off unit length gives the same yaw.
+    """
+    w, x, y, z = quaternion_components(quat, order)
+    return np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
