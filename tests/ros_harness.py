@@ -9,6 +9,7 @@ lib/PKG/EXE.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import fcntl
 import os
@@ -16,12 +17,14 @@ import signal
 import subprocess
 import tempfile
 import time
+import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
 
 REPO = Path(__file__).resolve().parent.parent
+SRC = REPO / "ros2_ws" / "src"
 _LOCK_DIR = Path(tempfile.gettempdir()) / "solo12_ros_domain_locks"
 # Domain ids 1..100: 0 is the default a user's own ROS graph uses.
 _DOMAIN_IDS = range(1, 101)
@@ -47,6 +50,36 @@ def unique_domain_id() -> Iterator[int]:
             handle.close()
         return
     raise RuntimeError("no free ROS_DOMAIN_ID in 1..100")
+
+
+def package_name(package_dir: Path) -> str:
+    return ET.parse(package_dir / "package.xml").getroot().findtext("name").strip()
+
+
+def _console_scripts(setup_py: Path) -> list[str]:
+    """Executable names from the console_scripts entry points of one setup.py (parsed, not run)."""
+    tree = ast.parse(setup_py.read_text(), filename=str(setup_py))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "setup":
+            for keyword in node.keywords:
+                if keyword.arg == "entry_points":
+                    try:
+                        entry_points = ast.literal_eval(keyword.value)
+                    except ValueError as error:
+                        raise AssertionError(f"{setup_py}: entry_points must be a literal dict") from error
+                    scripts = entry_points.get("console_scripts", [])
+                    return [spec.split("=", 1)[0].strip() for spec in scripts if spec.strip()]
+            return []
+    raise AssertionError(f"{setup_py}: no setup() call found")
+
+
+def declared_executables() -> list[tuple[str, str]]:
+    """(package, executable) of every console_script of every package under ros2_ws/src."""
+    found = []
+    for setup_py in sorted(SRC.glob("*/setup.py")):
+        package = package_name(setup_py.parent)
+        found += [(package, exe) for exe in _console_scripts(setup_py)]
+    return found
 
 
 def ros_env(domain_id: int, **extra: str) -> dict[str, str]:

@@ -16,18 +16,15 @@ as nodes land.
 
 from __future__ import annotations
 
-import ast
 import os
 import signal
 import subprocess
 import time
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from ros_harness import REPO, ros_env
+from ros_harness import REPO, SRC, declared_executables, package_name, ros_env
 
-SRC = REPO / "ros2_ws" / "src"
 COLCON = REPO / ".venv" / "bin" / "colcon"
 SIGINT_EXIT_TIMEOUT_S = 5.0
 # How long a node may take to appear in the ROS graph on a loaded 2-core
@@ -41,35 +38,6 @@ MAX_REASON_LINES = 3
 pytestmark = pytest.mark.ros
 
 
-def _package_name(package_dir: Path) -> str:
-    return ET.parse(package_dir / "package.xml").getroot().findtext("name").strip()
-
-
-def _console_scripts(setup_py: Path) -> list[str]:
-    """Executable names from the console_scripts entry points of one setup.py (parsed, not run)."""
-    tree = ast.parse(setup_py.read_text(), filename=str(setup_py))
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "setup":
-            for keyword in node.keywords:
-                if keyword.arg == "entry_points":
-                    try:
-                        entry_points = ast.literal_eval(keyword.value)
-                    except ValueError as error:
-                        raise AssertionError(f"{setup_py}: entry_points must be a literal dict") from error
-                    scripts = entry_points.get("console_scripts", [])
-                    return [spec.split("=", 1)[0].strip() for spec in scripts if spec.strip()]
-            return []
-    raise AssertionError(f"{setup_py}: no setup() call found")
-
-
-def declared_executables() -> list[tuple[str, str]]:
-    found = []
-    for setup_py in sorted(SRC.glob("*/setup.py")):
-        package = _package_name(setup_py.parent)
-        found += [(package, exe) for exe in _console_scripts(setup_py)]
-    return found
-
-
 EXECUTABLES = declared_executables()
 # bringup opens the PyBullet GUI by default, and a test machine has no display: sim_node then
 # exits, and bringup's own failure raced the test's SIGINT (once it died by the SIGINT during
@@ -79,7 +47,7 @@ EXTRA_ARGS = {("solo12_sim", "bringup"): ["--headless"]}
 
 def test_every_package_is_listed():
     # A package without console scripts still has to parse; the list is not empty once one node exists.
-    packages = {_package_name(p.parent) for p in SRC.glob("*/setup.py")}
+    packages = {package_name(p.parent) for p in SRC.glob("*/setup.py")}
     assert "solo12_description" in packages
     assert ("solo12_description", "description_node") in EXECUTABLES
 

@@ -1,7 +1,7 @@
 """SIGINT/SIGTERM stop nodes and supervisors whatever dispositions they inherited (issue 14, item 9).
 
 A stack started from a script with `&`, or with nohup, inherits SIGINT *ignored*. The unit
-tests pin StopSignals (solo12_description.stop_signals); the stack test starts bringup the
+tests pin StopSignals (solo12_node_kit.stop_signals); the stack test starts bringup the
 way such a script does and stops it with SIGINT, then SIGTERM, while its nodes still start.
 """
 
@@ -13,7 +13,7 @@ import sys
 import time
 
 import pytest
-from solo12_description.stop_signals import StopSignals, reset_in_child
+from solo12_node_kit.stop_signals import StopSignals, reset_in_child
 
 
 def _ignore_sigint() -> None:

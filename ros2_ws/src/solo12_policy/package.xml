@@ -8,6 +8,8 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <!-- run_node, parameters, QoS, real-time helpers: the node kit, the lowest package -->
+  <exec_depend>solo12_node_kit</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -8,17 +8,13 @@ example-robot-data is missing.
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 from std_msgs.msg import String
 
-from solo12_description.ros_executor import run_node
 from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_text
-
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
 
 
 class DescriptionNode(Node):
@@ -26,10 +22,11 @@ class DescriptionNode(Node):
 
     def __init__(self, urdf_text: str) -> None:
         super().__init__("description_node")
-        about_topic = ParameterDescriptor(description="topic the URDF is latched on (relative name)")
-        self.declare_parameter("topic", "robot_description", descriptor=about_topic)
-        topic = self.get_parameter("topic").get_parameter_value().string_value
-        self._publisher = self.create_publisher(String, topic, LATCHED_QOS)
+        topic = declare_param(
+            self, "topic", "robot_description", "topic the URDF is latched on (relative name)"
+        )
+        # Latched whatever the topic is called: robot_description's QoS.
+        self._publisher = self.create_publisher(String, topic, topic_qos("robot_description"))
         self._publisher.publish(String(data=urdf_text))
         chars = len(urdf_text)
         self.get_logger().info(f"published SOLO12 URDF ({chars} chars) on {self._publisher.topic_name}")

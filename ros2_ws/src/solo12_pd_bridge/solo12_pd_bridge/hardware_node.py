@@ -4,12 +4,13 @@ Start-up, in the main thread: load the robot YAML (parameter `config`), open
 the adapter (parameter `adapter`: odri | pybullet), wait for the drivers,
 calibrate the encoders. Any failure there prints one line, the reason and the
 fix, and exits with code 1 (no robot, no interface, no permission, drivers not
-ready, calibration failed). Then a dedicated thread runs HardwareLoop.step()
-at 1 kHz (sleeping until each cycle's deadline; more than 10 cycles behind, it
-restarts the schedule rather than bursting) and publishes joint_states and imu
+ready, calibration failed). Then a dedicated thread (solo12_node_kit.rate_loop,
+the policy loop's RateLoop) runs HardwareLoop.step() at 1 kHz (sleeping until
+each cycle's deadline; more than 10 cycles behind, it restarts the schedule
+rather than bursting) and publishes joint_states and imu
 (and odom when the adapter has a ground truth: with PyBullet; on the real robot
 odom comes from an estimator or motion capture, not from this node); the ROS
-thread (solo12_description.ros_executor, like every node) takes joint_commands
+thread (solo12_node_kit.executor, like every node) takes joint_commands
 and publishes diagnostics at 1 Hz and hardware/state when it changes. If the
 loop thread fails, the robot is put in safety mode and the node exits with 1.
 joint_commands go through command_acceptance, the module sim_node uses too: a
@@ -23,19 +24,18 @@ then carry the simulation's real-time factor and the time it dropped.
 
 from __future__ import annotations
 
-import threading
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
-from solo12_description.realtime import set_thread_fifo
-from solo12_description.ros_executor import run_node
-from solo12_description.ros_params import declare_param
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import ParameterError, declare_param
+from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.rate_loop import RateLoop
+from solo12_node_kit.realtime import set_thread_fifo
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -47,11 +47,6 @@ SCHEDULE_RESET_CYCLES = 10  # this many cycles behind: restart the schedule inst
 STOP_DAMPING_CYCLES = 100  # on the way out: damping this long before the zero command
 # SCHED_FIFO of the loop thread: above policy_node's 100 Hz loop (20), as the faster loop.
 DEFAULT_REALTIME_PRIORITY = 30
-SENSOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-COMMAND_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_QOS = QoSProfile(
-    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-)
 
 
 class StartupError(RuntimeError):
@@ -97,15 +92,11 @@ class HardwareNode(Node):
         )
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._stats_lock = threading.Lock()
-        self._periods_s: list[float] = []
-        self._overruns = 0
+        self._cycles: RateLoop | None = None  # the thread that steps self.loop
+        self._cycle = 0
+        self._stopping = False  # shutdown() asked the loop thread to end
         self._published_state = ""
         self._loop_error = ""  # why the loop thread stopped, if it failed
-        self._scheduled = threading.Event()  # the loop thread has set its scheduling
-        self._rt_error = ""  # why SCHED_FIFO was refused, if it was
         self._last_physics: tuple[float, float] | None = None  # (wall s, sim s) at the last diagnostics
 
     # ---- start-up (main thread, before spinning) -----------------------------------------
@@ -145,8 +136,8 @@ class HardwareNode(Node):
         if not self.loop.torque_enabled:
             self.get_logger().warning(f"torque stays off: {self.loop.torque_off_reason}")
 
-        self._joint_pub = self.create_publisher(JointState, "joint_states", SENSOR_QOS)
-        self._imu_pub = self.create_publisher(Imu, "imu", SENSOR_QOS)
+        self._joint_pub = self.create_publisher(JointState, "joint_states", topic_qos("joint_states"))
+        self._imu_pub = self.create_publisher(Imu, "imu", topic_qos("imu"))
         # Reused messages: filling fields is cheaper than building hundreds of messages a second.
         self._joint_msg = JointState(name=list(C.JOINT_NAMES))
         self._imu_msg = Imu()
@@ -158,14 +149,24 @@ class HardwareNode(Node):
             self._odom_msg = Odometry()
             self._odom_msg.header.frame_id = "odom"
             self._odom_msg.child_frame_id = "base_link"
-            self._odom_pub = self.create_publisher(Odometry, "odom", SENSOR_QOS)
-        self._state_pub = self.create_publisher(String, "hardware/state", LATCHED_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointTrajectory, "joint_commands", self._on_command, COMMAND_QOS)
+            self._odom_pub = self.create_publisher(Odometry, "odom", topic_qos("odom"))
+        self._state_pub = self.create_publisher(String, "hardware/state", topic_qos("hardware/state"))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        self.create_subscription(
+            JointTrajectory, "joint_commands", self._on_command, topic_qos("joint_commands")
+        )
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_state()
-        self._thread = threading.Thread(target=self._run, name="hardware_loop", daemon=True)
-        self._thread.start()
+        self._cycles = RateLoop(
+            self._cycle_s,
+            self._run_cycle,
+            stats_capacity=max(1, round(rate)),  # about the second the 1 Hz diagnostics cover
+            name="hardware_loop",
+            realtime_priority=self._rt_priority,
+            max_lag_periods=SCHEDULE_RESET_CYCLES,
+            on_stop=self._on_loop_stopped,
+        )
+        self._cycles.start()  # returns once the thread has set its scheduling
         self._report_scheduling()
         odom_source = (
             f"ground truth {rate / self._odom_every:g} Hz" if self._odom_pub else "none (estimator or mocap)"
@@ -181,57 +182,36 @@ class HardwareNode(Node):
         """Say whether the loop got SCHED_FIFO; if so the ROS thread takes one below it."""
         if self._rt_priority <= 0:
             return
-        self._scheduled.wait(timeout=1.0)
-        if self._rt_error:
+        if not self._cycles.realtime:
             self.get_logger().warning(
                 f"hardware loop at normal priority (SCHED_FIFO {self._rt_priority} refused: "
-                f"{self._rt_error}); on the robot grant it: root, CAP_SYS_NICE or an rtprio limit"
+                f"{self._cycles.realtime_error}); on the robot grant it: root, CAP_SYS_NICE or an "
+                "rtprio limit"
             )
         elif self._rt_priority > 1:
             # The ROS thread holds the GIL while it takes a command: descheduled at normal priority
             # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
             set_thread_fifo(self._rt_priority - 1)
 
-    def _run(self) -> None:
-        if self._rt_priority > 0:
-            self._rt_error = set_thread_fifo(self._rt_priority)
-        self._scheduled.set()
-        try:
-            self._run_cycles()
-        except Exception as error:  # noqa: BLE001 - any failure: safety, say why once, end the node
-            if self.context.ok() and not self._stop.is_set():
-                self._loop_error = f"{type(error).__name__}: {error}"
-                self.get_logger().fatal(f"hardware loop stopped: {self._loop_error}")
-        finally:
-            self._stop_gently()
+    def _run_cycle(self, now_s: float) -> None:
+        """One control cycle (the loop thread): step the hardware, publish the sensors every few."""
+        output = self.loop.step(now_s)
+        cycle, self._cycle = self._cycle, self._cycle + 1
+        if cycle % self._publish_every == 0 and self.context.ok():
+            try:
+                self._publish_sensors(output, odom=cycle % self._odom_every == 0)
+            except Exception:
+                if self.context.ok():  # a real failure, not Ctrl-C tearing the context down
+                    raise
+
+    def _on_loop_stopped(self, error: BaseException | None) -> None:
+        """After the last cycle, in the loop thread: damp; a failed cycle also ends the node."""
+        if error is not None and self.context.ok() and not self._stopping:
+            self._loop_error = f"{type(error).__name__}: {error}"
+            self.get_logger().fatal(f"hardware loop stopped: {self._loop_error}")
+        self._stop_gently()
         if self._loop_error:
             rclpy.try_shutdown(context=self.context)
-
-    def _run_cycles(self) -> None:
-        deadline = time.monotonic()
-        last = deadline
-        cycle = 0
-        while not self._stop.is_set():
-            now = time.monotonic()
-            output = self.loop.step(now)
-            if cycle % self._publish_every == 0 and self.context.ok():
-                try:
-                    self._publish_sensors(output, odom=cycle % self._odom_every == 0)
-                except Exception:
-                    if self.context.ok():  # a real failure, not Ctrl-C tearing the context down
-                        raise
-            cycle += 1
-            with self._stats_lock:
-                self._periods_s.append(now - last)
-            last = now
-            deadline += self._cycle_s
-            remaining = deadline - time.monotonic()
-            if remaining > 0.0:
-                time.sleep(remaining)
-            elif remaining < -SCHEDULE_RESET_CYCLES * self._cycle_s:  # far behind (machine busy)
-                with self._stats_lock:
-                    self._overruns += 1
-                deadline = time.monotonic()
 
     def _stop_gently(self) -> None:
         """Damping for a moment so the legs settle instead of dropping (the drivers then time out)."""
@@ -304,12 +284,9 @@ class HardwareNode(Node):
 
     def _publish_diagnostics(self) -> None:
         self._publish_state()
-        with self._stats_lock:
-            periods = np.array(self._periods_s[1:] or [0.0])
-            self._periods_s = self._periods_s[-1:]
-            overruns = self._overruns
         loop = self.loop
-        error_ms = np.abs(periods - self._cycle_s) * 1e3
+        period = self._cycles.period_ms.summary()
+        period_error = self._cycles.period_error_ms.summary()
         status = DiagnosticStatus(name="hardware_node: loop", hardware_id="solo12")
         status.level = {
             LoopState.SAFETY: DiagnosticStatus.ERROR,
@@ -320,13 +297,13 @@ class HardwareNode(Node):
             "state": loop.state.value,
             "safety_reason": loop.safety_reason,
             "torque_off_reason": loop.torque_off_reason,
-            "loop_hz": f"{len(periods) / max(periods.sum(), 1e-9):.1f}",
-            "period_err_p99_ms": f"{np.percentile(error_ms, 99):.3f}",
-            "period_err_max_ms": f"{error_ms.max():.3f}",
-            "schedule_resets": str(overruns),
+            "loop_hz": f"{1e3 / period.mean:.1f}" if period.count else "0.0",
+            "period_err_p99_ms": f"{period_error.p99:.3f}",
+            "period_err_max_ms": f"{period_error.max:.3f}",
+            "schedule_resets": str(self._cycles.schedule_resets),
             "loop_stalls": str(loop.loop_stalls),
             "passive_timeouts": str(loop.passive_timeouts),
-            "realtime": str(self._rt_priority > 0 and not self._rt_error),
+            "realtime": str(self._cycles.realtime),
             "commands_received": str(loop.commands_received),
             "commands_ignored": str(loop.commands_ignored),
             **loop.acceptance.diagnostic_values(),
@@ -364,10 +341,10 @@ class HardwareNode(Node):
 
     def shutdown(self) -> None:
         """Stop the loop thread (it damps on its way out), then close the adapter. Idempotent."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
+        self._stopping = True
+        if self._cycles is not None:
+            self._cycles.stop(timeout_s=2.0)
+            self._cycles = None
         if self.adapter is not None:
             try:
                 self.adapter.close()
@@ -391,8 +368,8 @@ def _started_hardware_node() -> HardwareNode:
     except BaseException as error:  # Ctrl-C during calibration included: run_node makes it a clean stop
         if node is not None:
             node.destroy_node()
-        if isinstance(error, StartupError) or not isinstance(error, Exception):
-            raise
+        if isinstance(error, (StartupError, ParameterError)) or not isinstance(error, Exception):
+            raise  # ParameterError: run_node's one line with exit code 2, as for every node
         # A bad parameter, the driver library: still one line, never a traceback.
         first_line = (str(error).strip().splitlines() or [""])[0]
         raise StartupError(f"unexpected {type(error).__name__} during start-up: {first_line}") from error

@@ -14,10 +14,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
-from solo12_description.ros_executor import run_node
-from solo12_description.ros_params import declare_param
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -61,16 +61,14 @@ class PdBridgeNode(Node):
         self._counts = dict.fromkeys(COUNTED, 0)
         self._counts_since_s = time.monotonic()
 
-        self._command_pub = self.create_publisher(JointTrajectory, "joint_commands", 1)
-        latched = QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        self._command_pub = self.create_publisher(
+            JointTrajectory, "joint_commands", topic_qos("joint_commands")
         )
-        self._state_pub = self.create_publisher(String, "pd_bridge/state", latched)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        sensor_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, sensor_qos)
-        self.create_subscription(Imu, "imu", self._on_imu, sensor_qos)
-        self.create_subscription(JointState, "joint_targets", self._on_targets, 1)
+        self._state_pub = self.create_publisher(String, "pd_bridge/state", topic_qos("pd_bridge/state"))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, topic_qos("joint_states"))
+        self.create_subscription(Imu, "imu", self._on_imu, topic_qos("imu"))
+        self.create_subscription(JointState, "joint_targets", self._on_targets, topic_qos("joint_targets"))
         for request in REQUESTS:
             self.create_service(Trigger, f"pd_bridge/{request}", self._service(request))
         self.create_timer(1.0 / rate_hz, self._on_timer)

@@ -15,8 +15,7 @@ import argparse
 import time
 
 import numpy as np
-
-from solo12_policy.rate_loop import RateLoop
+from solo12_node_kit.rate_loop import RateLoop
 
 DEFAULT_PRIORITY = 20  # policy_node's realtime_priority default
 

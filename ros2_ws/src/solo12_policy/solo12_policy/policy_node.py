@@ -26,17 +26,19 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
-from solo12_description.realtime import set_thread_fifo
-from solo12_description.ros_executor import run_node
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.loop_stats import RollingStats
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.rate_loop import RateLoop
+from solo12_node_kit.realtime import set_thread_fifo
 from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
 from solo12_policy.inference import limit_blas_threads
-from solo12_policy.loop_stats import RollingStats
 from solo12_policy.policy_runtime import (
     InputRejected,
     PolicyRuntime,
@@ -44,7 +46,6 @@ from solo12_policy.policy_runtime import (
     Timeouts,
     training_action_clip,
 )
-from solo12_policy.rate_loop import RateLoop
 from solo12_policy.shipped_policy import default_policy_dir
 
 INPUTS = ("joint_states", "imu", "odom", "height_map", "cmd_vel")
@@ -61,30 +62,25 @@ class PolicyLoadError(RuntimeError):
 class PolicyNode(Node):
     def __init__(self) -> None:
         super().__init__("policy_node")
-        p = self.declare_parameter
-        policy = p("policy", "", _desc("policy bundle dir; empty: the shipped policies/solo12_flat")).value
+
+        def p(name: str, default, description: str):
+            return declare_param(self, name, default, description)
+
+        policy = p("policy", "", "policy bundle dir; empty: the shipped policies/solo12_flat")
         timeouts = Timeouts(
-            joint_state_s=p(
-                "joint_state_timeout_s", 0.05, _desc("joint_states older: publish nothing")
-            ).value,
-            imu_s=p("imu_timeout_s", 0.05, _desc("imu older: publish nothing")).value,
-            odom_s=p("odom_timeout_s", 0.1, _desc("odom older: publish nothing")).value,
-            height_map_s=p(
-                "height_map_timeout_s", 0.1, _desc("height_map older: flat-ground fallback")
-            ).value,
+            joint_state_s=p("joint_state_timeout_s", 0.05, "joint_states older: publish nothing"),
+            imu_s=p("imu_timeout_s", 0.05, "imu older: publish nothing"),
+            odom_s=p("odom_timeout_s", 0.1, "odom older: publish nothing"),
+            height_map_s=p("height_map_timeout_s", 0.1, "height_map older: flat-ground fallback"),
         )
-        cmd_timeout_s = p(
-            "cmd_vel_timeout_s", 0.5, _desc("cmd_vel silence after which the command is 0")
-        ).value
-        window = p("stats_window_ticks", 100, _desc("ticks the timing statistics cover (100 = 1 s)")).value
+        cmd_timeout_s = p("cmd_vel_timeout_s", 0.5, "cmd_vel silence after which the command is 0")
+        window = p("stats_window_ticks", 100, "ticks the timing statistics cover (100 = 1 s)")
         self.phase_lock = p(
-            "phase_lock", True, _desc("slide the 100 Hz grid into phase with joint_states (latency)")
-        ).value
+            "phase_lock", True, "slide the 100 Hz grid into phase with joint_states (latency)"
+        )
         rt_priority = p(
-            "realtime_priority",
-            20,
-            _desc("SCHED_FIFO priority of the policy loop thread; 0: normal scheduling"),
-        ).value
+            "realtime_priority", 20, "SCHED_FIFO priority of the policy loop thread; 0: normal scheduling"
+        )
 
         self.policy_dir = policy or str(default_policy_dir())
         try:
@@ -115,14 +111,15 @@ class PolicyNode(Node):
         self.height_map_fallbacks = 0
         self._published_at_last_diag = 0
 
-        self.targets_pub = self.create_publisher(JointState, "joint_targets", 1)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        sensor = qos_profile_sensor_data
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, sensor)
-        self.create_subscription(Imu, "imu", self._on_imu, sensor)
-        self.create_subscription(Odometry, "odom", self._on_odom, sensor)
-        self.create_subscription(Image, "height_map", self._on_height_map, sensor)
-        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        self.targets_pub = self.create_publisher(JointState, "joint_targets", topic_qos("joint_targets"))
+        self.diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        # Depth 1 for the sensors (docs/interfaces.md): the runtime keeps the newest sample only,
+        # so older queued ones would cost callbacks on a loaded machine and add nothing.
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, topic_qos("joint_states"))
+        self.create_subscription(Imu, "imu", self._on_imu, topic_qos("imu"))
+        self.create_subscription(Odometry, "odom", self._on_odom, topic_qos("odom"))
+        self.create_subscription(Image, "height_map", self._on_height_map, topic_qos("height_map"))
+        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, topic_qos("cmd_vel"))
         self.create_timer(1.0, self._publish_diagnostics)
         self.loop = RateLoop(
             1.0 / rate_hz,
@@ -277,12 +274,6 @@ class PolicyNode(Node):
     def destroy_node(self) -> None:
         self.loop.stop()
         super().destroy_node()
-
-
-def _desc(text: str):
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    return ParameterDescriptor(description=text)
 
 
 def _ms(seconds: float) -> str:

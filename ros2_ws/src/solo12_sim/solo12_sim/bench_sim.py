@@ -20,9 +20,9 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from solo12_description import constants as C
+from solo12_node_kit.qos import topic_qos
 from solo12_pd_bridge.joint_command_codec import JointCommand, encode
 from trajectory_msgs.msg import JointTrajectory
 
@@ -42,7 +42,6 @@ def main() -> None:
     with unique_domain_id() as domain_id:
         probe = ProbeNode(domain_id, name="bench_sim")
         node = probe.node
-        best_effort = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         received = {"joint_states": 0, "odom": 0}
         arrivals_s: list[float] = []  # joint_states arrival times at this subscriber
         diagnostics: list[dict[str, str]] = []
@@ -59,10 +58,10 @@ def main() -> None:
                 if status.name == "sim":
                     diagnostics.append({kv.key: kv.value for kv in status.values})
 
-        node.create_subscription(JointState, "joint_states", on_joint_states, best_effort)
-        node.create_subscription(Odometry, "odom", count("odom"), best_effort)
-        node.create_subscription(DiagnosticArray, "diagnostics", on_diagnostics, 10)
-        command_pub = node.create_publisher(JointTrajectory, "joint_commands", 1)
+        node.create_subscription(JointState, "joint_states", on_joint_states, topic_qos("joint_states"))
+        node.create_subscription(Odometry, "odom", count("odom"), topic_qos("odom"))
+        node.create_subscription(DiagnosticArray, "diagnostics", on_diagnostics, topic_qos("diagnostics"))
+        command_pub = node.create_publisher(JointTrajectory, "joint_commands", topic_qos("joint_commands"))
         stand = encode(
             JointCommand.position(C.NOMINAL_JOINT_POS, C.STANDUP_KP_NM_PER_RAD, C.STANDUP_KD_NM_S_PER_RAD)
         )

@@ -43,7 +43,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Protocol
 
-from solo12_description.stop_signals import StopSignals
+from solo12_node_kit.stop_signals import StopSignals
 from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S
 
 from solo12_sim.cmd_vel_courses import COURSES, CmdVelCourse

@@ -55,7 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from solo12_description.stop_signals import StopSignals
+from solo12_node_kit.stop_signals import StopSignals
 from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S
 from solo12_teleop.pty_teleop import PtyTeleop
 

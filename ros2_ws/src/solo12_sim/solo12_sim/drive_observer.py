@@ -4,7 +4,7 @@ and the sim's real-time factor.
 A lighter StackClient (which also takes joint_targets, the height map and every diagnostics
 message in Python's executor): on a loaded 2-core machine each extra callback is CPU that the
 stack's 0.25 s watchdogs miss, and the check's first versions tripped them. So: four
-subscriptions, rclpy's C++ EventsExecutor (see solo12_description.ros_executor), and every
+subscriptions, rclpy's C++ EventsExecutor (see solo12_node_kit.executor), and every
 message stored with its receive time in the callback, with no sampling loop.
 
 It keeps only what can be a measurement: odom finite and within solo12_description.sensor_bounds,
@@ -24,8 +24,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from solo12_description.sensor_bounds import odom_violation
+from solo12_node_kit.qos import observer_qos, topic_qos
 from std_msgs.msg import String
 
 SPIN_SLICE_S = 0.05
@@ -45,14 +45,16 @@ class DriveObserver:
         self.rtf: list[tuple[float, float]] = []  # (s, sim real-time factor over the second before)
         self.bridge_state = ""
         self.ignored: dict[str, int] = {}  # topic -> messages not believed
-        latched = QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-        )
         node = self.node
-        node.create_subscription(Odometry, "odom", self._on_odom, qos_profile_sensor_data)
-        node.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 50)
-        node.create_subscription(String, "pd_bridge/state", self._on_bridge_state, latched)
-        node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
+        node.create_subscription(Odometry, "odom", self._on_odom, topic_qos("odom"))
+        # Every cmd_vel counts (the release's zero is timed), so a deeper queue than the topic's.
+        node.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, observer_qos("cmd_vel", 50))
+        node.create_subscription(
+            String, "pd_bridge/state", self._on_bridge_state, topic_qos("pd_bridge/state")
+        )
+        node.create_subscription(
+            DiagnosticArray, "diagnostics", self._on_diagnostics, topic_qos("diagnostics")
+        )
 
     # --- callbacks -------------------------------------------------------------------------------
     def _ignore(self, topic: str) -> None:

@@ -17,6 +17,7 @@ import math
 import time
 
 from geometry_msgs.msg import Twist
+from solo12_node_kit.qos import topic_qos
 from solo12_policy.command_filter import CMD_VEL_TIMEOUT_S, CommandFilter
 
 from solo12_sim.stack_client import StackClient
@@ -37,7 +38,7 @@ class ExternalCmdVel:
         self.timeout_s = float(timeout_s)
         self.duration_s = math.inf if duration_s is None else float(duration_s)
         self.messages = 0
-        client.node.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        client.node.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, topic_qos("cmd_vel"))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         self.messages += 1

@@ -36,11 +36,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
-from solo12_description.ros_executor import run_node
-from solo12_description.ros_params import declare_param
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 from solo12_pd_bridge.command_acceptance import (
     LOOP_STALL_S,
     CommandAcceptance,
@@ -95,16 +95,14 @@ class SimNode(Node):
         self._watchdog = CommandWatchdog(timeout_s, stall_s=max(LOOP_STALL_S, 5.0 * chunk_wall_s))
         self._damping_reason = ""  # why the watchdog latched damping, once reported
 
-        sensor_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self._js_pub = self.create_publisher(JointState, "joint_states", sensor_qos)
-        self._imu_pub = self.create_publisher(Imu, "imu", sensor_qos)
-        self._odom_pub = self.create_publisher(Odometry, "odom", sensor_qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        contact_qos = QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        self._js_pub = self.create_publisher(JointState, "joint_states", topic_qos("joint_states"))
+        self._imu_pub = self.create_publisher(Imu, "imu", topic_qos("imu"))
+        self._odom_pub = self.create_publisher(Odometry, "odom", topic_qos("odom"))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        self._contact_pub = self.create_publisher(Bool, "sim/base_contact", topic_qos("sim/base_contact"))
+        self.create_subscription(
+            JointTrajectory, "joint_commands", self._on_command, topic_qos("joint_commands")
         )
-        self._contact_pub = self.create_publisher(Bool, "sim/base_contact", contact_qos)
-        self.create_subscription(JointTrajectory, "joint_commands", self._on_command, 1)
         self.create_service(Trigger, "sim/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
 

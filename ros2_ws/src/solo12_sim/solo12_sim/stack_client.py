@@ -11,7 +11,7 @@ odom that is finite and within solo12_description.sensor_bounds, height maps the
 codec decodes (and within the bounds), terrain classes the classifier can output. Anything
 else is counted in `watch.ignored` (by topic) and the previous value stays.
 
-Stopping: with a `stop` (solo12_description.stop_signals.StopSignals), every spin checks it
+Stopping: with a `stop` (solo12_node_kit.stop_signals.StopSignals), every spin checks it
 between spin_once calls and raises KeyboardInterrupt there, never inside rclpy's message
 conversion (where a raised KeyboardInterrupt turns into pybind's RuntimeError).
 """
@@ -28,11 +28,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
 from solo12_description.sensor_bounds import heights_violation, odom_violation
-from solo12_description.stop_signals import StopSignals
+from solo12_node_kit.qos import observer_qos, topic_qos
+from solo12_node_kit.stop_signals import StopSignals
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 from std_msgs.msg import Bool, String
@@ -102,23 +102,28 @@ class StackClient:
         self.base_contact = False
         self.base_contact_onsets = 0
         self.watch = Watch()
-        latched = QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
-        )
         node = self.node
-        self.cmd_vel_pub = node.create_publisher(Twist, "cmd_vel", 10)
-        node.create_subscription(Odometry, "odom", self._on_odom, qos_profile_sensor_data)
-        node.create_subscription(String, "terrain_type", self._on_terrain, 1)
-        node.create_subscription(String, "pd_bridge/state", self._on_bridge_state, latched)
-        node.create_subscription(JointState, "joint_targets", self._on_targets, 10)
-        node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 10)
-        node.create_subscription(Image, "height_map", self._on_height_map, qos_profile_sensor_data)
-        contact_qos = QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        self.cmd_vel_pub = node.create_publisher(Twist, "cmd_vel", topic_qos("cmd_vel"))
+        node.create_subscription(Odometry, "odom", self._on_odom, topic_qos("odom"))
+        node.create_subscription(String, "terrain_type", self._on_terrain, topic_qos("terrain_type"))
+        node.create_subscription(
+            String, "pd_bridge/state", self._on_bridge_state, topic_qos("pd_bridge/state")
         )
-        node.create_subscription(Bool, "sim/base_contact", self._on_base_contact, contact_qos)
+        # Targets and commands are counted (rates, non-finite ones): a deeper queue than the topic's.
+        node.create_subscription(
+            JointState, "joint_targets", self._on_targets, observer_qos("joint_targets", 10)
+        )
+        node.create_subscription(
+            DiagnosticArray, "diagnostics", self._on_diagnostics, topic_qos("diagnostics")
+        )
+        node.create_subscription(Image, "height_map", self._on_height_map, topic_qos("height_map"))
+        node.create_subscription(
+            Bool, "sim/base_contact", self._on_base_contact, topic_qos("sim/base_contact")
+        )
         if watch_commands:
-            node.create_subscription(JointTrajectory, "joint_commands", self._on_commands, 10)
+            node.create_subscription(
+                JointTrajectory, "joint_commands", self._on_commands, observer_qos("joint_commands", 10)
+            )
         self._bridge_clients = {s: node.create_client(Trigger, f"pd_bridge/{s}") for s in BRIDGE_SERVICES}
         self._reset_client = node.create_client(Trigger, "sim/reset")
 

@@ -9,7 +9,7 @@ for `standing`, calls pd_bridge/walk and waits for `walking`. Failures raise
 
 SIGINT/SIGTERM while a session runs (from start() to stop()) are a flag that its client
 checks between spins and raises there as KeyboardInterrupt, whatever dispositions the
-process inherited (solo12_description.stop_signals): a tool started with `&` still stops,
+process inherited (solo12_node_kit.stop_signals): a tool started with `&` still stops,
 and the interrupt never lands inside rclpy's message conversion, where it surfaced as
 "RuntimeError: Unable to convert call argument" (pybullet runner, fig5). The caller's
 `finally: session.stop()` then ends the nodes (SIGINT, wait, SIGKILL).
@@ -23,7 +23,7 @@ import time
 from collections.abc import Mapping
 from pathlib import Path
 
-from solo12_description.stop_signals import StopSignals
+from solo12_node_kit.stop_signals import StopSignals
 
 from solo12_sim.stack_client import StackClient
 from solo12_sim.stack_supervisor import (

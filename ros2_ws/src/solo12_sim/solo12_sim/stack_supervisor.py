@@ -24,7 +24,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from solo12_description.stop_signals import reset_in_child
+from solo12_node_kit.stop_signals import reset_in_child
 
 # Outside the 1..100 range the tests lock, so a demo never lands in a test's graph. Two demos
 # at once on one machine each claim their own id from DEFAULT_DOMAIN_IDS (a file lock each).

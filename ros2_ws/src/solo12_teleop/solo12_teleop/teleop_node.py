@@ -32,9 +32,9 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from solo12_description.ros_executor import run_node
-from solo12_description.ros_params import declare_param
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 from std_msgs.msg import String
 
 from solo12_teleop.command_ranges import RangeError, load_ranges
@@ -87,12 +87,11 @@ class TeleopNode(Node):
         self._bridge_state = ""
         self._quitting = False
 
-        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 10)
-        latched = QoSProfile(
-            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+        self.cmd_pub = self.create_publisher(Twist, "cmd_vel", topic_qos("cmd_vel"))
+        self.create_subscription(
+            String, "pd_bridge/state", self._on_bridge_state, topic_qos("pd_bridge/state")
         )
-        self.create_subscription(String, "pd_bridge/state", self._on_bridge_state, latched)
-        self.create_subscription(Odometry, "odom", self._on_odom, qos_profile_sensor_data)
+        self.create_subscription(Odometry, "odom", self._on_odom, topic_qos("odom"))
         # The terminal last: everything that can refuse to start has passed.
         try:
             self.terminal = CbreakTerminal(sys.stdin.fileno())

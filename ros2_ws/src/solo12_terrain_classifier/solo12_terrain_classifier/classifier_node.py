@@ -21,21 +21,18 @@ import re
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
 from sensor_msgs.msg import Image
-from solo12_description.ros_executor import run_node
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 from std_msgs.msg import String
 
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 from solo12_terrain_classifier.classifier import make_classifier
 from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 
-SENSOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 THROTTLE_S = 1.0
 
 
@@ -44,24 +41,13 @@ class ClassifierNode(Node):
 
     def __init__(self) -> None:
         super().__init__("classifier_node")
-        self.declare_parameter(
-            "kind", "rule", ParameterDescriptor(description="terrain classifier: rule | learned")
+        kind = declare_param(self, "kind", "rule", "terrain classifier: rule | learned")
+        weights = declare_param(
+            self, "weights_path", "", "learned classifier weights (.npz); empty: the shipped weights"
         )
-        self.declare_parameter(
-            "weights_path",
-            "",
-            ParameterDescriptor(description="learned classifier weights (.npz); empty: the shipped weights"),
+        self._max_age_s = declare_param(
+            self, "max_age_s", 0.5, "drop height maps whose stamp is older than this (s); 0 disables"
         )
-        self.declare_parameter(
-            "max_age_s",
-            0.5,
-            ParameterDescriptor(
-                description="drop height maps whose stamp is older than this (s); 0 disables"
-            ),
-        )
-        kind = self.get_parameter("kind").get_parameter_value().string_value
-        weights = self.get_parameter("weights_path").get_parameter_value().string_value
-        self._max_age_s = self.get_parameter("max_age_s").get_parameter_value().double_value
         if not (math.isfinite(self._max_age_s) and self._max_age_s >= 0.0):
             raise ValueError(f"max_age_s must be >= 0, got {self._max_age_s}")
         # ValueError / FileNotFoundError with the reason on a bad kind or weights file.
@@ -78,9 +64,9 @@ class ClassifierNode(Node):
         self._inference_us_max = 0.0
         self._inferences_in_period = 0
 
-        self._publisher = self.create_publisher(String, "terrain_type", STATE_QOS)
-        self._diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(Image, "height_map", self._on_height_map, SENSOR_QOS)
+        self._publisher = self.create_publisher(String, "terrain_type", topic_qos("terrain_type"))
+        self._diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        self.create_subscription(Image, "height_map", self._on_height_map, topic_qos("height_map"))
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"{kind} classifier: {self.resolve_topic_name('height_map')} -> {self._publisher.topic_name}"

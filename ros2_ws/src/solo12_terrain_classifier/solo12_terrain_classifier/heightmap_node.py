@@ -22,18 +22,16 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image
-from solo12_description.ros_executor import run_node
+from solo12_node_kit.executor import run_node
+from solo12_node_kit.params import declare_param
+from solo12_node_kit.qos import topic_qos
 
 from solo12_terrain_classifier.courses import load_course
 from solo12_terrain_classifier.height_map_msg import HEIGHT_MAP_FRAME_ID, fill_height_map_image
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 
-SENSOR_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 THROTTLE_S = 2.0
 
 
@@ -47,24 +45,13 @@ class HeightMapNode(Node):
 
     def __init__(self) -> None:
         super().__init__("heightmap_node")
-        self.declare_parameter(
-            "course",
-            "flat",
-            ParameterDescriptor(description="course name (package courses/ folder) or path to a course YAML"),
+        course_name = declare_param(
+            self, "course", "flat", "course name (package courses/ folder) or path to a course YAML"
         )
-        self.declare_parameter(
-            "rate_hz", 50.0, ParameterDescriptor(description="height map publish rate (Hz)")
+        rate_hz = declare_param(self, "rate_hz", 50.0, "height map publish rate (Hz)")
+        self._odom_timeout_s = declare_param(
+            self, "odom_timeout_s", 0.2, "stop publishing when the last odom arrived longer ago than this (s)"
         )
-        self.declare_parameter(
-            "odom_timeout_s",
-            0.2,
-            ParameterDescriptor(
-                description="stop publishing when the last odom arrived longer ago than this (s)"
-            ),
-        )
-        course_name = self.get_parameter("course").get_parameter_value().string_value
-        rate_hz = self.get_parameter("rate_hz").get_parameter_value().double_value
-        self._odom_timeout_s = self.get_parameter("odom_timeout_s").get_parameter_value().double_value
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise ValueError(f"rate_hz must be a positive number, got {rate_hz}")
         if not (math.isfinite(self._odom_timeout_s) and self._odom_timeout_s > 0.0):
@@ -82,9 +69,9 @@ class HeightMapNode(Node):
         self._sample_us_max = 0.0
         self._state = "waiting for odom"
 
-        self._publisher = self.create_publisher(Image, "height_map", SENSOR_QOS)
-        self._diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", DIAGNOSTICS_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, SENSOR_QOS)
+        self._publisher = self.create_publisher(Image, "height_map", topic_qos("height_map"))
+        self._diagnostics = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
+        self.create_subscription(Odometry, "odom", self._on_odom, topic_qos("odom"))
         self.create_timer(1.0 / rate_hz, self._on_tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self._image = Image()

@@ -20,8 +20,10 @@ requested and the context is alive is a real error and propagates.
 Start-up (run_node) follows one rule set for every node: a Ctrl-C while the
 node is still being built is a clean stop, and a start-up error the node
 declares (bad parameter, missing file) is one line on stderr and one exit,
-never a traceback and never a crash loop under a respawning launch file.
-The stop handlers (solo12_description.stop_signals) go in before rclpy.init and
+never a traceback and never a crash loop under a respawning launch file. A parameter of
+the wrong type (params.ParameterError) or command-line arguments rcl cannot parse
+(`-p rate_hz:=`) are such an error for every node, with exit code 2.
+The stop handlers (solo12_node_kit.stop_signals) go in before rclpy.init and
 the constructor, whatever dispositions were inherited (a node started with `&`
 or nohup inherits SIGINT ignored, and rclpy's own handler only shuts the context
 down under a running constructor); rclpy installs none of its own.
@@ -36,14 +38,18 @@ from collections.abc import Callable
 from typing import TypeVar
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
 
-from solo12_description.stop_signals import StopSignals
+from solo12_node_kit.params import ParameterError
+from solo12_node_kit.stop_signals import StopSignals
 
 SPIN_SLICE_S = 0.1
+# A usage error (a parameter's type, unparsable --ros-args), as argparse exits on one.
+USAGE_EXIT_CODE = 2
 # A callback can fail a moment before a shutdown from elsewhere shows in context.ok().
 SHUTDOWN_GRACE_S = 0.5
 
@@ -102,8 +108,9 @@ def run_node(
     """A node's main(): init rclpy, build the node, spin it, exit with what happened.
 
     Exit 0 on Ctrl-C or SIGTERM, also during start-up; `startup_exit_code` with the one-line
-    reason when make_node raises one of startup_errors; 1 when `failed(node)` says the node
-    latched a fault while running. Anything else make_node raises is a bug and keeps its traceback.
+    reason when make_node raises one of startup_errors; USAGE_EXIT_CODE (2) with the one line for
+    a ParameterError or arguments rcl refuses; 1 when `failed(node)` says the node latched a
+    fault while running. Anything else make_node raises is a bug and keeps its traceback.
     """
     # Own handlers before anything else: a signal while rclpy starts or the constructor runs
     # aborts it (KeyboardInterrupt), and from then on only sets the flag the spin loop polls.
@@ -111,7 +118,7 @@ def run_node(
     stop.install()
     node = None
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        _init_rclpy(name, args, stop)
         node = make_node()
         stop.interrupting = False
     except KeyboardInterrupt:
@@ -122,16 +129,28 @@ def run_node(
         if stop.is_set():
             _shutdown(node)
             return
-        if not isinstance(error, startup_errors):
+        if not isinstance(error, (ParameterError, *startup_errors)):
             raise  # a bug: keeps its traceback
         if rclpy.ok():  # else a shutdown from elsewhere under the constructor caused the error
             print(f"{name}: {error}", file=sys.stderr, flush=True)
             rclpy.try_shutdown()
-            sys.exit(startup_exit_code)
+            sys.exit(USAGE_EXIT_CODE if isinstance(error, ParameterError) else startup_exit_code)
         return
     spin_until_shutdown(node, stop)
     if failed is not None and failed(node):
         sys.exit(1)
+
+
+def _init_rclpy(name: str, args: list[str] | None, stop: StopRequest) -> None:
+    """rclpy.init; arguments rcl refuses (e.g. `-p rate_hz:=`, no value) exit 2 with one line."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as error:
+        if stop.is_set():
+            raise KeyboardInterrupt from None
+        reason = str(error).split(", at ")[0]  # rcl appends the C source location
+        print(f"{name}: bad arguments: {reason}", file=sys.stderr, flush=True)
+        sys.exit(USAGE_EXIT_CODE)
 
 
 def _shutdown(node: Node | None) -> None:

@@ -1,4 +1,4 @@
-"""run_node: the start-up rules every node's main() shares, each in its own Python process."""
+"""run_node (solo12_node_kit.executor): the start-up rules every node's main() shares, one process each."""
 
 import signal
 import subprocess
@@ -14,7 +14,7 @@ pytestmark = pytest.mark.ros
 PRELUDE = """
 import rclpy
 from rclpy.node import Node
-from solo12_description.ros_executor import run_node
+from solo12_node_kit.executor import run_node
 """
 
 
@@ -36,6 +36,23 @@ def test_declared_startup_error_is_one_line_and_the_nodes_exit_code(domain_id):
     )
     assert result.returncode == 2, result.stderr
     assert result.stderr.strip() == "demo_node: parameter rate_hz=-1: must be > 0"
+
+
+def test_a_parameter_error_is_one_line_and_exit_2_for_every_node(domain_id):
+    # Not in the node's startup_errors: a parameter's type is a usage error whatever the node.
+    result = _run(
+        domain_id,
+        """
+        from solo12_node_kit.params import declare_param
+        class Typed(Node):
+            def __init__(self):
+                super().__init__("typed")
+                declare_param(self, "rate_hz", 50.0, "rate (Hz)")
+        run_node("typed", Typed, (KeyError,), args=["--ros-args", "-p", "rate_hz:=fast"])
+        """,
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip() == "typed: parameter rate_hz must be a number, got 'fast' (a string)"
 
 
 def test_undeclared_startup_error_keeps_its_traceback(domain_id):

@@ -23,9 +23,16 @@ uses arrived). The next deadline then moves by -gain x error, clamped to
 into phase with the sensor stream without ever making one period visibly short
 or long. Returning None leaves the grid alone.
 
-If a tick is late by more than one period (the machine stalled), the missed
-ticks are dropped rather than run in a burst: a burst of policy steps would
-send the bridge stale-looking targets in a row for nothing.
+If a tick is late by more than `max_lag_periods` periods (default 1: the machine
+stalled), the missed ticks are dropped rather than run in a burst (`skipped_ticks`,
+`schedule_resets`): a burst of policy steps would send the bridge stale-looking
+targets in a row for nothing. The 1 kHz hardware loop allows 10: a few late cycles
+are caught up, so its rate stays 1 kHz through the millisecond-scale wake-up jitter
+of a normal kernel, and only a real stall restarts the schedule.
+
+`on_stop(error)` runs in the loop's thread after its last step (error: what the step
+raised, or None after stop()), for what must follow the last cycle at once and in
+that thread: the hardware loop damps the legs there before the drivers time out.
 """
 
 from __future__ import annotations
@@ -34,9 +41,8 @@ import threading
 import time
 from collections.abc import Callable
 
-from solo12_description.realtime import set_thread_fifo
-
-from solo12_policy.loop_stats import RollingStats
+from solo12_node_kit.loop_stats import RollingStats
+from solo12_node_kit.realtime import set_thread_fifo
 
 
 class RateLoop:
@@ -53,9 +59,13 @@ class RateLoop:
         clock: Callable[[], float] = time.monotonic,
         name: str = "rate_loop",
         realtime_priority: int = 0,
+        max_lag_periods: float = 1.0,
+        on_stop: Callable[[BaseException | None], None] | None = None,
     ) -> None:
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0 s, got {period_s}")
+        if not max_lag_periods >= 1.0:
+            raise ValueError(f"max_lag_periods must be >= 1, got {max_lag_periods}")
         self.period_s = float(period_s)
         self._step = step
         self._clock = clock
@@ -64,7 +74,10 @@ class RateLoop:
         self.period_error_ms = RollingStats(stats_capacity)  # |actual period - nominal|
         self.period_ms = RollingStats(stats_capacity)
         self.lateness_ms = RollingStats(stats_capacity)  # wake time - deadline
+        self.max_lag_s = float(max_lag_periods) * self.period_s
+        self._on_stop = on_stop
         self.skipped_ticks = 0
+        self.schedule_resets = 0  # times more than max_lag_s behind: the missed ticks dropped
         self.ticks = 0
         self.error: BaseException | None = None
         self.realtime_priority = int(realtime_priority)
@@ -94,6 +107,13 @@ class RateLoop:
     def _run(self) -> None:
         self._set_scheduling()
         self._started.set()
+        try:
+            self._run_ticks()
+        finally:
+            if self._on_stop is not None:
+                self._on_stop(self.error)
+
+    def _run_ticks(self) -> None:
         deadline = self._clock() + self.period_s
         last_start: float | None = None
         while not self._stop.is_set():
@@ -121,7 +141,8 @@ class RateLoop:
                 )
                 deadline -= shift
             now = self._clock()
-            if now - deadline > self.period_s:
+            if now - deadline > self.max_lag_s:
                 missed = int((now - deadline) / self.period_s)
                 self.skipped_ticks += missed
+                self.schedule_resets += 1
                 deadline += missed * self.period_s

@@ -1,7 +1,7 @@
-"""Rolling timing statistics for the policy loop (inference time, period, latency).
+"""Rolling timing statistics for the nodes' loops (policy inference, period, latency; hardware period).
 
 A fixed-size ring of the latest samples: the 1 Hz diagnostics report the
-median, p99 and max of what the loop did recently, and the bench reads the
+median, p99 and max of what a loop did recently, and the benches read the
 same figures over a whole run by sizing the ring to hold it.
 """
 

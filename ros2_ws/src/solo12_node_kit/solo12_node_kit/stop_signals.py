@@ -4,7 +4,7 @@ Why explicit handlers: a process started from a script with `&` (or by nohup, or
 parent that ignores SIGINT) inherits SIGINT as *ignored*. Python then installs no
 KeyboardInterrupt handler, and a Ctrl-C or a supervisor's SIGINT is dropped by the kernel
 until some handler is installed (rclpy's comes with rclpy.init, ours in spin_until_shutdown:
-both after the node's imports and constructor). So every node (ros_executor.run_node) and
+both after the node's imports and constructor). So every node (executor.run_node) and
 every stack supervisor (solo12_sim.bringup, StackSession) installs StopSignals first thing,
 and a supervisor gives its children the default dispositions back between fork and exec
 (`reset_in_child`), so they never inherit an ignored SIGINT at all. A signal that arrives

@@ -1,11 +1,11 @@
-"""Rolling timing statistics and the absolute-deadline rate loop."""
+"""The node kit's rolling timing statistics and absolute-deadline rate loop (policy and hardware loops)."""
 
 import threading
 
 import numpy as np
 import pytest
-from solo12_policy.loop_stats import RollingStats
-from solo12_policy.rate_loop import RateLoop
+from solo12_node_kit.loop_stats import RollingStats
+from solo12_node_kit.rate_loop import RateLoop
 
 
 def test_rolling_stats_hand_computed():
@@ -49,10 +49,62 @@ def test_rate_loop_keeps_absolute_deadlines_and_drops_missed_ticks():
     # Deadlines 0.01, 0.02, 0.03; the third step ends at 0.065, 0.025 s past the next deadline 0.04:
     # int(0.025 / 0.01) = 2 whole periods are dropped (0.04, 0.05), the next deadline is 0.06.
     assert starts[:3] == pytest.approx([0.01, 0.02, 0.03])
-    assert loop.skipped_ticks == 2
+    assert loop.skipped_ticks == 2 and loop.schedule_resets == 1
     assert starts[3] == pytest.approx(0.065)  # runs immediately (deadline 0.06 already passed)
     assert starts[4] == pytest.approx(0.07)  # and is back on the 10 ms grid
     assert loop.period_error_ms.summary().max == pytest.approx(25.0)
+
+
+def _run_on_fake_clock(loop: RateLoop, clock: dict[str, float]) -> None:
+    """Run the loop in this thread; its "sleep" advances the fake clock instead of sleeping."""
+    loop._stop.wait = lambda delay: (clock.__setitem__("t", clock["t"] + delay), loop._stop.is_set())[1]
+    loop._run()
+
+
+def test_a_loop_allowed_to_lag_catches_up_in_a_burst_and_resets_only_beyond():
+    # The hardware loop's rule: up to max_lag_periods behind, the missed cycles run at once.
+    clock = {"t": 0.0}
+    starts: list[float] = []
+    loop = RateLoop(0.001, lambda now: None, clock=lambda: clock["t"], max_lag_periods=10)
+
+    def step(now: float) -> None:
+        starts.append(now)
+        # Step 2 stalls 3.5 ms (caught up); step 8 stalls 15.5 ms (beyond 10 periods: reset).
+        clock["t"] += {2: 0.0035, 8: 0.0155}.get(len(starts), 0.0)
+        if len(starts) == 14:
+            loop.stop()
+
+    loop._step = step
+    _run_on_fake_clock(loop, clock)
+    # Deadlines 1, 2 ms; step 2 ends at 5.5 ms: deadlines 3, 4, 5 run at once, then 6 ms on the grid.
+    assert starts[:8] == pytest.approx([0.001, 0.002, 0.0055, 0.0055, 0.0055, 0.006, 0.007, 0.008])
+    # Step 8 ends at 23.5 ms, 14.5 ms past the next deadline (9 ms): 14 whole ticks dropped (the
+    # only reset), the next deadline 23 ms runs at once, then the grid again.
+    assert loop.schedule_resets == 1 and loop.skipped_ticks == 14
+    assert starts[8:10] == pytest.approx([0.0235, 0.024])
+
+
+@pytest.mark.parametrize("fails", [False, True])
+def test_on_stop_runs_in_the_loop_thread_after_the_last_step(fails):
+    seen: list[tuple[str, BaseException | None]] = []
+    ended = threading.Event()
+
+    def step(now: float) -> None:
+        if fails:
+            raise RuntimeError("driver gone")
+
+    def on_stop(error: BaseException | None) -> None:
+        seen.append((threading.current_thread().name, error))
+        ended.set()
+
+    loop = RateLoop(0.001, step, name="cycles", on_stop=on_stop)
+    loop.start()
+    if not fails:
+        loop.stop(timeout_s=2.0)
+    assert ended.wait(timeout=2.0)
+    ((thread_name, error),) = seen
+    assert thread_name == "cycles"
+    assert (type(error), str(error)) == ((RuntimeError, "driver gone") if fails else (type(None), "None"))
 
 
 def test_rate_loop_reports_a_failing_step_and_stops():
