@@ -5,7 +5,8 @@ or a path to a course YAML file, default `flat`), takes the robot pose from
 `odom` (nav_msgs/Odometry, best effort) and publishes `height_map`
 (sensor_msgs/Image 32FC1, 33 rows x 21 columns, frame `base_yaw`, stamped with
 the pose's stamp; docs/interfaces.md) at `rate_hz`. The sampling is
-heightmap.sample_height_map, the same the training env uses.
+HeightMapSampler.sample_around on the odom quaternion (x y z w), the sampler and
+yaw the training env uses.
 
 Odometry older than `odom_timeout_s` (by arrival time), or none yet: no map is
 published (a map for a pose we no longer know would be a lie) and a throttled
@@ -35,11 +36,6 @@ from solo12_terrain_classifier.heightmap import HeightMapSampler
 THROTTLE_S = 2.0
 
 
-def yaw_from_quaternion_xyzw(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (rad) of a world <- base quaternion (ZYX convention), as the height map uses."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 class HeightMapNode(Node):
     """Samples the course around the latest odometry pose and publishes it as an Image."""
 
@@ -60,7 +56,7 @@ class HeightMapNode(Node):
         self._course_name = course.name
         self._sampler = HeightMapSampler(course.field)
 
-        self._pose: tuple[float, float, float] | None = None  # x (m), y (m), yaw (rad)
+        self._pose: tuple[np.ndarray, np.ndarray] | None = None  # base (1, 2) x y (m), (1, 4) quat xyzw
         self._pose_stamp = None
         self._pose_arrival_s = -math.inf  # time.monotonic() of the last usable odom
         self._published = 0
@@ -95,7 +91,7 @@ class HeightMapNode(Node):
                 throttle_duration_sec=THROTTLE_S,
             )
             return
-        self._pose = (p.x, p.y, yaw_from_quaternion_xyzw(q.x, q.y, q.z, q.w))
+        self._pose = (np.array([[p.x, p.y]]), np.array([[q.x, q.y, q.z, q.w]]))
         self._pose_stamp = msg.header.stamp
         self._pose_arrival_s = time.monotonic()
 
@@ -115,9 +111,9 @@ class HeightMapNode(Node):
                 throttle_duration_sec=THROTTLE_S,
             )
             return
-        x, y, yaw = self._pose
+        base_xy, base_quat_xyzw = self._pose
         started = time.perf_counter()
-        heights = self._sampler.sample(np.array([[x, y]]), np.array([yaw]))[0]
+        heights = self._sampler.sample_around(base_xy, base_quat_xyzw, quat_order="xyzw")[0]
         self._sample_us_max = max(self._sample_us_max, (time.perf_counter() - started) * 1e6)
         self._image.header.stamp = self._pose_stamp
         fill_height_map_image(self._image, heights)
