@@ -6,9 +6,11 @@ course's ground (the floor plane for a level course without boxes, else the cour
 heightfield and its boxes, the treads, walls and decks with vertical faces, via
 solo12_terrain_classifier.engines.add_course_to_mjspec), the rollout backend (training.backend:
 PD position actuators, `decimation` physics steps per policy step), the observation builder of
-the training env (training.env.build_batch_observation over solo12_policy.obs_spec) and the
-shared height-map sampler on the course's sampled field. No observation noise, pushes or
-friction randomisation: the paper's evaluation measures the policy, not the noise.
+the training env (training.env.build_batch_observation over solo12_policy.obs_spec), the
+shared height-map sampler on the course's sampled field and the shared action -> joint target
+step (solo12_policy.action_spec.targets_from_action with the bundle's action clip): policy_step.
+No observation noise, pushes or friction randomisation: the paper's evaluation measures the
+policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
 as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
@@ -27,6 +29,7 @@ from dataclasses import replace
 import numpy as np
 from solo12_description import constants as C
 from solo12_description import mujoco_model
+from solo12_policy.action_spec import ActionTargets, targets_from_action
 from solo12_policy.bundle import PolicyBundle
 from solo12_terrain_classifier.courses import Course
 from solo12_terrain_classifier.engines import add_course_to_mjspec
@@ -122,6 +125,22 @@ class _Recorder:
         )
 
 
+def policy_step(
+    bundle: PolicyBundle,
+    res: StepResult,
+    commands: np.ndarray,
+    last_actions: np.ndarray,
+    sampler: HeightMapSampler | None,
+) -> ActionTargets:
+    """One policy step of the batch as the training env takes it: heights around each base (the
+    shared sampler and yaw), the training observation, the bundle's action, the joint targets."""
+    heights = None
+    if sampler is not None:
+        heights = sampler.sample_around(res.qpos[:, :2], res.qpos[:, 3:7], quat_order="wxyz")
+    obs = build_batch_observation(res, commands, last_actions, heights, bundle.term_names)
+    return targets_from_action(bundle.act(obs), bundle.action_clip)
+
+
 def run_row_mujoco(
     bundle: PolicyBundle,
     course: Course,
@@ -135,9 +154,7 @@ def run_row_mujoco(
     goal = goal_of(course)
     limit_s = goal.time_limit_s if max_time_s is None else min(goal.time_limit_s, max_time_s)
     n = len(plans)
-    terms = bundle.term_names
-    uses_heights = "heights" in terms
-    sampler = HeightMapSampler(course.field) if uses_heights else None
+    sampler = HeightMapSampler(course.field) if "heights" in bundle.term_names else None
     backend = build_course_backend(course, n, nthread)
     try:
         qpos0, qvel0 = start_states(course, plans)
@@ -150,13 +167,13 @@ def run_row_mujoco(
         decided: list = [None] * n
         for step in range(max_steps + 1):
             diverged |= _restart_diverged(backend, res, qpos0, qvel0)
-            yaw = quat_wxyz_to_rpy(res.qpos[:, 3:7])
+            rpy = quat_wxyz_to_rpy(res.qpos[:, 3:7])
             xy = res.qpos[:, :2]
             height = res.qpos[:, 2] - course.field.height_at(xy[:, 0], xy[:, 1])
             fall = diverged | dropped_off_course(course, res.qpos[:, :3])
             left = left_course(course, res.qpos[:, :3])
             contact = res.base_contact & ~diverged  # a restarted env's sensor is from before the restart
-            recorder.add(step * C.POLICY_DT_S, xy, height, yaw[:, 0], yaw[:, 1], fall, left, contact)
+            recorder.add(step * C.POLICY_DT_S, xy, height, rpy[:, 0], rpy[:, 1], fall, left, contact)
             if step % DECIDE_EVERY_STEPS == 0 and step > 0:
                 for i in range(n):
                     if decided[i] is None:
@@ -165,13 +182,9 @@ def run_row_mujoco(
                     break
             if step == max_steps:
                 break
-            cmd = heading_commands(course, plans, xy, yaw[:, 2])
-            heights = sampler.sample(xy, yaw[:, 2]) if sampler is not None else None
-            obs = build_batch_observation(res, cmd, actions, heights, terms)
-            actions = np.clip(
-                bundle.act(obs).astype(np.float64), -ENV_DEFAULTS.clip_actions, ENV_DEFAULTS.clip_actions
-            )
-            res = backend.step(C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * actions)
+            cmd = heading_commands(course, plans, xy, rpy[:, 2])
+            actions, q_target = policy_step(bundle, res, cmd, actions, sampler)
+            res = backend.step(q_target)
     finally:
         backend.close()
     results = RowResult(row, course.name, "mujoco", wall_s=0.0)

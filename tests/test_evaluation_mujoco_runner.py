@@ -23,7 +23,7 @@ def _bundle(directory, terms, weight_scale, seed=0):
         (weight_scale * rng.normal(0.0, 1.0 / np.sqrt(n), (n, HIDDEN)), np.zeros(HIDDEN)),
         (weight_scale * rng.normal(0.0, 1.0 / np.sqrt(HIDDEN), (HIDDEN, 12)), np.zeros(12)),
     ]
-    return save_bundle(directory, layers, term_names=terms, metadata_extra={"task": "test"})
+    return save_bundle(directory, layers, term_names=terms, metadata_extra={"task": "test"}, action_clip=10.0)
 
 
 @pytest.fixture(scope="module")

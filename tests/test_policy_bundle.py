@@ -3,6 +3,7 @@
 import hashlib
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,8 @@ from solo12_policy.bundle import (
 from solo12_policy.inference import FastMlp, reference_forward
 
 BASELINE = obs_spec.BASELINE_OBS_TERMS  # 48 inputs: small, quick networks
+CLIP = 10.0  # the action clip every bundle here records
+REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
 def random_layers(sizes, seed=0):
@@ -31,7 +34,7 @@ def random_layers(sizes, seed=0):
 
 def small_bundle(tmp_path, **kwargs):
     layers = random_layers([48, 16, 8, 12])
-    return save_bundle(tmp_path / "b", layers, "elu", term_names=BASELINE, **kwargs)
+    return save_bundle(tmp_path / "b", layers, "elu", term_names=BASELINE, action_clip=CLIP, **kwargs)
 
 
 def edit_metadata(directory, change):
@@ -88,6 +91,8 @@ def test_round_trip_keeps_weights_and_describes_the_robot(tmp_path):
     assert m["action"]["joint_names"] == list(C.JOINT_NAMES)
     assert m["action"]["nominal_joint_pos_rad"] == C.NOMINAL_JOINT_POS.tolist()
     assert m["action"]["scale_rad"] == C.ACTION_SCALE_RAD == bundle.action_scale_rad
+    assert m["action"]["clip"] == CLIP == bundle.action_clip
+    assert m["format_version"] == 2
     assert m["pd"] == {"kp_nm_per_rad": 3.0, "kd_nm_s_per_rad": 0.2, "torque_limit_nm": 1.9}
     assert m["policy_rate_hz"] == 100.0
     assert m["network"] == {"activation": "elu", "layer_sizes": [48, 16, 8, 12], "obs_normalizer": False}
@@ -101,7 +106,9 @@ def test_fast_path_equals_the_float64_reference_on_the_real_shape(tmp_path):
     sizes = [741, 512, 256, 128, 12]
     rng = np.random.default_rng(5)
     mean, std = rng.normal(0, 0.5, 741), rng.uniform(0.2, 2.0, 741)
-    bundle = load_bundle(save_bundle(tmp_path / "full", random_layers(sizes), "elu", mean, std))
+    bundle = load_bundle(
+        save_bundle(tmp_path / "full", random_layers(sizes), "elu", mean, std, action_clip=CLIP)
+    )
     obs = rng.normal(0.0, 1.0, (32, 741)).astype(np.float32)
     reference = reference_forward(bundle.layers, obs, "elu", bundle.obs_mean, bundle.obs_std)
     single = np.stack([bundle.act(o) for o in obs])
@@ -117,7 +124,13 @@ def test_fast_path_equals_the_float64_reference_on_the_real_shape(tmp_path):
 @pytest.mark.parametrize("activation", ["relu", "tanh"])
 def test_other_activations_match_the_reference(tmp_path, activation):
     bundle = load_bundle(
-        save_bundle(tmp_path / activation, random_layers([48, 32, 12]), activation, term_names=BASELINE)
+        save_bundle(
+            tmp_path / activation,
+            random_layers([48, 32, 12]),
+            activation,
+            term_names=BASELINE,
+            action_clip=CLIP,
+        )
     )
     obs = np.random.default_rng(1).normal(size=(8, 48)).astype(np.float32)
     reference = reference_forward(bundle.layers, obs, activation)
@@ -184,7 +197,13 @@ def test_bad_metadata_json(tmp_path):
         (lambda m: m["action"].update(scale_rad=0.25), "action.scale_rad is 0.25"),
         (lambda m: m["network"].update(activation="gelu"), "unknown activation 'gelu'"),
         (lambda m: m["network"].update(layer_sizes=[48, 64, 12]), "network.layer_sizes is [48, 64, 12]"),
-        (lambda m: m.update(format_version=2), "format_version 2"),
+        (lambda m: m.update(format_version=3), "format_version 3, this loader reads 1 and 2"),
+        (lambda m: m["action"].pop("clip"), "lacks 'action.clip'"),
+        (
+            lambda m: m["action"].update(clip=-1.0),
+            "action.clip: action clip must be finite and > 0, got -1.0",
+        ),
+        (lambda m: m["action"].update(clip="10"), "action.clip: action clip must be a number"),
         (lambda m: m.pop("pd"), "lacks 'pd.kp_nm_per_rad'"),
     ],
 )
@@ -194,8 +213,40 @@ def test_mismatched_metadata_is_refused_with_what_differs(tmp_path, change, expe
     assert expected in refusal(directory)
 
 
+def as_version_1(metadata, training):
+    """What exporters wrote before action.clip existed: format 1, the clip only in the training config."""
+    metadata.update(format_version=1, training=training)
+    metadata["action"].pop("clip", None)
+
+
+def test_version_1_bundles_take_the_clip_from_their_training_config(tmp_path):
+    directory = small_bundle(tmp_path)
+    edit_metadata(directory, lambda m: as_version_1(m, {"config": {"env": {"clip_actions": 4.0}}}))
+    assert load_bundle(directory).action_clip == 4.0
+    edit_metadata(directory, lambda m: as_version_1(m, {"task": "flat"}))
+    message = refusal(directory)
+    assert "format_version 1 bundle without training.config.env.clip_actions" in message
+    edit_metadata(directory, lambda m: as_version_1(m, {"config": {"env": {"clip_actions": 0.0}}}))
+    assert "training.config.env.clip_actions: action clip must be finite and > 0" in refusal(directory)
+
+
+def test_the_shipped_bundles_load_with_their_training_clip():
+    shipped = sorted((REPO_ROOT / "policies").glob("*/metadata.json"))
+    assert shipped, "no bundles under policies/"
+    for metadata_path in shipped:
+        recorded = json.loads(metadata_path.read_text())["training"]["config"]["env"]["clip_actions"]
+        assert load_bundle(metadata_path.parent).action_clip == recorded == 10.0
+
+
+def test_save_refuses_a_bad_clip(tmp_path):
+    for bad in (0.0, -1.0, float("inf"), float("nan"), None, True):
+        with pytest.raises(BundleError, match="action clip must be"):
+            save_bundle(tmp_path / "a", random_layers([48, 12]), term_names=BASELINE, action_clip=bad)
+    assert not (tmp_path / "a").exists()
+
+
 def test_terms_the_node_cannot_produce(tmp_path):
-    directory = save_bundle(tmp_path / "full", random_layers([741, 8, 12]), "elu")
+    directory = save_bundle(tmp_path / "full", random_layers([741, 8, 12]), "elu", action_clip=CLIP)
     expect = BundleExpectation(producible_terms=BASELINE)  # e.g. no height map source
     assert "'heights' can't be produced here" in refusal(directory, expect=expect)
 
@@ -205,12 +256,18 @@ def test_inconsistent_layer_shapes(tmp_path):
     with pytest.raises(
         BundleError, match="layer 1: W1 has shape \\(8, 12\\), expected \\(16, out_features\\)"
     ):
-        save_bundle(tmp_path / "a", [layers[0], random_layers([8, 12])[0]], "elu", term_names=BASELINE)
+        save_bundle(
+            tmp_path / "a",
+            [layers[0], random_layers([8, 12])[0]],
+            "elu",
+            term_names=BASELINE,
+            action_clip=CLIP,
+        )
     torch_layout = [(layers[0][0].T, layers[0][1]), layers[1]]  # Linear.weight not transposed
     with pytest.raises(BundleError, match="transposed"):
-        save_bundle(tmp_path / "b", torch_layout, "elu", term_names=BASELINE)
+        save_bundle(tmp_path / "b", torch_layout, "elu", term_names=BASELINE, action_clip=CLIP)
     with pytest.raises(BundleError, match="gives 16 actions, expected 12"):
-        save_bundle(tmp_path / "c", layers[:1], "elu", term_names=BASELINE)
+        save_bundle(tmp_path / "c", layers[:1], "elu", term_names=BASELINE, action_clip=CLIP)
     # Loading checks shapes too, even when the checksum matches.
     directory = small_bundle(tmp_path)
     arrays = dict(np.load(directory / WEIGHTS_FILE))
@@ -223,7 +280,7 @@ def test_non_finite_weights(tmp_path):
     layers = random_layers([48, 16, 12])
     layers[0][0][3, 4] = np.nan
     with pytest.raises(BundleError, match="W0 contains non-finite"):
-        save_bundle(tmp_path / "a", layers, "elu", term_names=BASELINE)
+        save_bundle(tmp_path / "a", layers, "elu", term_names=BASELINE, action_clip=CLIP)
     directory = small_bundle(tmp_path)
     arrays = dict(np.load(directory / WEIGHTS_FILE))
     arrays["b2"][0] = np.inf
@@ -234,9 +291,13 @@ def test_non_finite_weights(tmp_path):
 def test_normaliser_needs_both_parts_and_positive_std(tmp_path):
     layers = random_layers([48, 12])
     with pytest.raises(BundleError, match="both obs_mean and obs_std"):
-        save_bundle(tmp_path / "a", layers, "elu", obs_mean=np.zeros(48), term_names=BASELINE)
+        save_bundle(
+            tmp_path / "a", layers, "elu", obs_mean=np.zeros(48), term_names=BASELINE, action_clip=CLIP
+        )
     with pytest.raises(BundleError, match="obs_std has entries <= 0"):
-        save_bundle(tmp_path / "b", layers, "elu", np.zeros(48), np.zeros(48), term_names=BASELINE)
+        save_bundle(
+            tmp_path / "b", layers, "elu", np.zeros(48), np.zeros(48), term_names=BASELINE, action_clip=CLIP
+        )
 
 
 def test_bench_checks_exactness_and_ends_with_the_summary_line(tmp_path, capsys):
@@ -252,7 +313,9 @@ def test_bench_checks_exactness_and_ends_with_the_summary_line(tmp_path, capsys)
 
 def test_save_refuses_before_writing_anything(tmp_path):
     with pytest.raises(BundleError, match="unknown activation 'gelu'"):
-        save_bundle(tmp_path / "a", random_layers([48, 12]), "gelu", term_names=BASELINE)
+        save_bundle(tmp_path / "a", random_layers([48, 12]), "gelu", term_names=BASELINE, action_clip=CLIP)
     with pytest.raises(BundleError, match="unknown observation term"):
-        save_bundle(tmp_path / "b", random_layers([48, 12]), "elu", term_names=("foot_contacts",))
+        save_bundle(
+            tmp_path / "b", random_layers([48, 12]), "elu", term_names=("foot_contacts",), action_clip=CLIP
+        )
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -25,7 +25,12 @@ def random_bundle(tmp_path_factory):
     rng = np.random.default_rng(1)
     sizes = [741, 64, 12]
     layers = [(rng.normal(0, 0.05, (a, b)), np.zeros(b)) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
-    return save_bundle(tmp_path_factory.mktemp("bundle") / "random", layers, metadata_extra={"task": "test"})
+    return save_bundle(
+        tmp_path_factory.mktemp("bundle") / "random",
+        layers,
+        metadata_extra={"task": "test"},
+        action_clip=10.0,
+    )
 
 
 class FakeRobot:

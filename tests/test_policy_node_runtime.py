@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 from solo12_description import constants as C
 from solo12_policy import obs_spec
-from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, training_action_clip
+from solo12_policy.policy_runtime import InputRejected, PolicyRuntime
+
+CLIP = 10.0  # the training env's bound on the raw action (EnvConfig.clip_actions)
 
 
 class RecordingPolicy:
@@ -33,7 +35,7 @@ def feed(rt: PolicyRuntime, now_s: float, names=C.JOINT_NAMES, q=None, heights=T
 
 def test_targets_are_nominal_plus_scaled_action_and_stamp_passes_through():
     action = np.linspace(-1.0, 1.0, 12)
-    rt = PolicyRuntime(RecordingPolicy(action), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(action), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     feed(rt, now_s=1.0)
     result = rt.step(1.005)
     assert result.reason == ""
@@ -49,7 +51,7 @@ def test_targets_are_nominal_plus_scaled_action_and_stamp_passes_through():
 
 
 def test_joint_states_are_mapped_by_name():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     reversed_names = tuple(reversed(C.JOINT_NAMES))
     q = C.NOMINAL_JOINT_POS + 0.01 * np.arange(12)  # in constants order
     feed(rt, 0.0, names=reversed_names, q=q[::-1], heights=False)
@@ -68,7 +70,7 @@ def test_joint_states_are_mapped_by_name():
     ],
 )
 def test_bad_joint_states_are_rejected_and_previous_kept(names, position, match):
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     feed(rt, 0.0, heights=False)
     with pytest.raises(InputRejected, match=match):
         rt.on_joint_state(names, position, [0.0] * len(position), stamp="bad", now_s=0.01)
@@ -77,7 +79,7 @@ def test_bad_joint_states_are_rejected_and_previous_kept(names, position, match)
 
 
 def test_stale_or_missing_inputs_publish_nothing():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     assert "joint_states never received" in rt.step(0.0).reason
     feed(rt, 0.0)
     assert rt.step(0.05).q_target_rad is not None  # 50 ms: still fresh
@@ -88,7 +90,7 @@ def test_stale_or_missing_inputs_publish_nothing():
 
 
 def test_stale_height_map_falls_back_to_flat_ground_under_the_base():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     feed(rt, 0.0)
     feed(rt, 0.15, heights=False)  # height map now 150 ms old
     result = rt.step(0.16)
@@ -103,7 +105,7 @@ def test_stale_height_map_falls_back_to_flat_ground_under_the_base():
 
 
 def test_non_finite_policy_output_publishes_nothing_and_resets_last_action():
-    rt = PolicyRuntime(RecordingPolicy(np.full(12, np.nan)), obs_spec.BASELINE_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.full(12, np.nan)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     feed(rt, 0.0, heights=False)
     rt.last_action = np.ones(12)
     result = rt.step(0.001)
@@ -112,7 +114,7 @@ def test_non_finite_policy_output_publishes_nothing_and_resets_last_action():
 
 
 def test_bad_imu_odom_height_map_are_rejected():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     with pytest.raises(InputRejected, match="not a unit quaternion"):
         rt.on_imu((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
     with pytest.raises(InputRejected, match="imu.angular_velocity: non-finite"):
@@ -133,7 +135,7 @@ def test_bad_imu_odom_height_map_are_rejected():
     ],
 )
 def test_finite_but_unphysical_odom_is_rejected_and_ages_out(position, velocity, match):
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     feed(rt, 0.0)
     with pytest.raises(InputRejected, match=match):
         rt.on_odom(position, velocity, 0.05)
@@ -145,13 +147,13 @@ def test_finite_but_unphysical_odom_is_rejected_and_ages_out(position, velocity,
 
 
 def test_odom_at_the_edge_of_the_bounds_is_a_measurement():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     rt.on_odom((999.0, -999.0, 0.25), (3.0, 0.0, -3.0), 0.0)  # a fast fall: 4.2 m/s
     rt.on_odom((0.0, 0.0, -0.5), (0.0, 0.0, 0.0), 0.0)  # in a trench
 
 
 def test_unphysical_height_maps_are_rejected_and_the_flat_fallback_follows():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.FULL_OBS_TERMS, action_clip=CLIP)
     with pytest.raises(InputRejected, match=r"693 heights beyond \+-100 m \(first 1e\+09 m at index 0\)"):
         rt.on_height_map(np.full(C.HEIGHT_MAP_SIZE, 1e9), 0.0)  # no odom yet: the absolute bound
     feed(rt, 0.0)  # base at z = 0.25 m, terrain at 0.01 m
@@ -169,7 +171,7 @@ def test_unphysical_height_maps_are_rejected_and_the_flat_fallback_follows():
 
 
 def test_cmd_vel_goes_through_the_filter():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     update = rt.on_cmd_vel(5.0, 0.0, 0.0, now_s=0.0)
     assert update.clipped_axes == ("vx_mps",)
     feed(rt, 0.0, heights=False)
@@ -184,8 +186,8 @@ def test_with_a_real_bundle_of_random_weights(tmp_path):
     rng = np.random.default_rng(0)
     sizes = [741, 32, 12]
     layers = [(rng.normal(0, 0.1, (a, b)), np.zeros(b)) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
-    bundle = load_bundle(save_bundle(tmp_path / "b", layers))
-    rt = PolicyRuntime(bundle, bundle.term_names)
+    bundle = load_bundle(save_bundle(tmp_path / "b", layers, action_clip=CLIP))
+    rt = PolicyRuntime(bundle, bundle.term_names, action_clip=bundle.action_clip)
     feed(rt, 0.0)
     result = rt.step(0.001)
     # The same state built by the spec directly (first step: previous action zero, command zero).
@@ -198,13 +200,13 @@ def test_with_a_real_bundle_of_random_weights(tmp_path):
         joint_vel_radps=np.zeros(12),
     )
     obs = obs_spec.build_observation(state, np.zeros(3), np.zeros(12), np.full(693, 0.01), bundle.term_names)
-    expected = C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * bundle.act(obs)
+    expected = C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * np.clip(bundle.act(obs), -CLIP, CLIP)
     assert np.allclose(result.q_target_rad, expected, atol=1e-6)
     assert result.inference_s >= 0.0
 
 
 def test_phase_error_wraps_into_half_a_joint_period():
-    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     assert rt.phase_error_s(0.001) is None  # no period estimate yet
     for k in range(5):  # joint states every 2 ms
         rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=k, now_s=0.002 * k)
@@ -217,13 +219,18 @@ def test_phase_error_wraps_into_half_a_joint_period():
 
 
 def test_actions_are_clipped_as_in_training():
-    meta = {"training": {"config": {"env": {"clip_actions": 10.0}}}}
-    assert training_action_clip(meta) == 10.0
-    assert training_action_clip({"training": {}}) is None  # not recorded: no clip
     action = np.full(12, 25.0)
-    rt = PolicyRuntime(RecordingPolicy(action), obs_spec.BASELINE_OBS_TERMS, action_clip=10.0)
+    rt = PolicyRuntime(RecordingPolicy(action), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
     feed(rt, 0.0, heights=False)
     result = rt.step(0.001)
     # 25 -> 10: q* = nominal + 0.3 * 10; the next observation sees 10 as the previous action.
     assert np.allclose(result.q_target_rad, C.NOMINAL_JOINT_POS + 3.0)
     assert np.allclose(rt.last_action, 10.0)
+
+
+def test_the_clip_is_required_and_checked():
+    with pytest.raises(TypeError, match="action_clip"):
+        PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS)  # no silent "unclipped"
+    for bad in (0.0, -1.0, float("inf"), float("nan"), None):
+        with pytest.raises(ValueError, match="action clip must be"):
+            PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=bad)

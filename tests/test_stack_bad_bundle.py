@@ -16,7 +16,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 def _bundle(tmp_path, damage: str):
     rng = np.random.default_rng(2)
     layers = [(rng.normal(0, 0.05, (741, 16)), np.zeros(16)), (rng.normal(0, 0.05, (16, 12)), np.zeros(12))]
-    path = save_bundle(tmp_path / damage, layers)
+    path = save_bundle(tmp_path / damage, layers, action_clip=10.0)
     if damage == "corrupt":
         weights = path / "policy.npz"
         weights.write_bytes(b"\0" * 64 + weights.read_bytes()[64:])

@@ -22,6 +22,7 @@ def test_two_iteration_training_exports_loadable_bundle(tmp_path):
     assert meta["training"]["task"] == "flat"
     assert meta["training"]["iterations"] == 2
     assert meta["training"]["config"]["env"]["num_envs"] == 8
+    assert meta["action"]["clip"] == meta["training"]["config"]["env"]["clip_actions"]
     action = bundle.act(np.zeros((3, 48), dtype=np.float32))
     assert action.shape == (3, 12) and np.all(np.isfinite(action))
     # Checkpoints and TensorBoard logs went to the log root.
@@ -50,8 +51,9 @@ def test_exported_bundle_acts_like_the_rsl_rl_actor(tmp_path):
     actor.train()
     actor.update_normalization(env.get_observations().apply(lambda x: x * 3.0 + 1.0))
     actor.eval()
-    path = export_actor(actor, tmp_path / "b", task.env.obs_terms, {"task": "flat"})
+    path = export_actor(actor, tmp_path / "b", task.env, {"task": "flat"})
     bundle = load_bundle(path)
+    assert bundle.action_clip == task.env.clip_actions  # the schema's field, from the env config
     obs = env.get_observations()
     with torch.inference_mode():
         expected = actor(obs).numpy()

@@ -1,7 +1,8 @@
 """SOLO12 vectorised env (rsl_rl VecEnv): commands, pushes, rewards, terminations, observations.
 
-One policy step = `decimation` physics steps of the backend with the joint targets
-q* = q_init + ACTION_SCALE_RAD * a held; the position actuators run the PD law every physics step.
+One policy step = `decimation` physics steps of the backend with the joint targets of
+solo12_policy.action_spec.targets_from_action (clip bound cfg.clip_actions, the bound the exported
+bundle records) held; the position actuators run the PD law every physics step.
 Observations come from the shared solo12_policy.obs_spec builder (the policy node uses the same),
 heights from the shared sampler, terrain classes from the shared classifier. Terminations (base
 contact, |roll| > 2 rad) are kept apart from time-outs (extras["time_outs"]) so PPO bootstraps.
@@ -15,6 +16,7 @@ from rsl_rl.env import VecEnv
 from solo12_description import constants as C
 from solo12_description import mujoco_model
 from solo12_policy import obs_spec
+from solo12_policy.action_spec import check_action_clip, targets_from_action
 from solo12_terrain_classifier.classes import CLASS_ID, CLASS_OF_TYPE, TERRAIN_CLASSES
 from tensordict import TensorDict
 
@@ -52,6 +54,7 @@ class FinishedEpisodes:
 class Solo12Env(VecEnv):
     def __init__(self, cfg: EnvConfig, backend: PhysicsBackend | None = None, device: str = "cpu") -> None:
         self.cfg = cfg
+        check_action_clip(cfg.clip_actions)  # the bound the bundle will record: refuse a bad one now
         self.device = device
         self.num_envs = cfg.num_envs
         self.num_actions = C.NUM_JOINTS
@@ -135,10 +138,9 @@ class Solo12Env(VecEnv):
         a = actions.detach().cpu().numpy().astype(np.float64)
         # A NaN action (never expected) must not reach the physics: hold the nominal pose instead.
         a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
-        self.actions = np.clip(a, -self.cfg.clip_actions, self.cfg.clip_actions)
         self.last_last_q_target[:] = self.last_q_target
         self.last_q_target[:] = self.q_target
-        self.q_target = C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * self.actions
+        self.actions, self.q_target = targets_from_action(a, self.cfg.clip_actions)
         res = self.backend.step(self.q_target)
         self.last_step = res
         self._episode_step += 1

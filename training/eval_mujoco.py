@@ -1,11 +1,12 @@
 """`make eval-mujoco POLICY=...`: a bundle on flat ground in MuJoCo, random Table V commands.
 
 The bundle goes through solo12_policy.bundle.load_bundle (the checks the policy node makes) and
-runs on the training env's physics and observation builder, without observation noise, pushes or
-friction randomisation. 10 episodes of 20 s run side by side; each gets a seeded random
-(vx, vy, yaw rate) command, a new one after 10 s. Tracking errors are the mean absolute error of
-body vx, vy (together) and yaw rate against the command, counted from 1 s after each command
-change until the episode ends or the robot falls. Last line:
+runs on the training env's physics, observation builder and action -> target step (with the
+bundle's action clip), without observation noise, pushes or friction randomisation. 10 episodes
+of 20 s run side by side; each gets a seeded random (vx, vy, yaw rate) command, a new one after
+10 s. Tracking errors are the mean absolute error of body vx, vy (together) and yaw rate against
+the command, counted from 1 s after each command change until the episode ends or the robot
+falls. Last line:
 `falls=... lin_vel_err_mps=... yaw_err_radps=...`. `--ground hfield` runs the same on a level MuJoCo
 heightfield with the terrain tasks' contact settings and collision geometry.
 """
@@ -15,7 +16,7 @@ import dataclasses
 
 import numpy as np
 import torch
-from solo12_policy.bundle import load_bundle
+from solo12_policy.bundle import PolicyBundle, load_bundle
 
 from training.commands import CommandRanges
 from training.env import Solo12Env
@@ -31,13 +32,14 @@ PLANE_COLLISION_MODEL = "meshes"
 
 
 def evaluation_config(
-    base: EnvConfig, term_names, seed: int, commands: CommandRanges, **overrides
+    base: EnvConfig, bundle: PolicyBundle, seed: int, commands: CommandRanges, **overrides
 ) -> EnvConfig:
-    """The training env as every evaluation runs it: the bundle's observation, no observation
-    noise, pushes or friction randomisation, no turn-in-place share in the commands."""
+    """The training env as every evaluation runs it: the bundle's observation and action clip, no
+    observation noise, pushes or friction randomisation, no turn-in-place share in the commands."""
     return dataclasses.replace(
         base,
-        obs_terms=tuple(term_names),
+        obs_terms=bundle.term_names,
+        clip_actions=bundle.action_clip,
         obs_noise=False,
         randomisation=RandomisationConfig(enabled=False, max_push_mps=0.0),
         commands=dataclasses.replace(commands, turn_in_place_probability=0.0),
@@ -57,11 +59,10 @@ def evaluate(
     """ground: "plane" (the flat task's floor) or "hfield" (level heightfield, terrain contacts)."""
     if ground not in GROUNDS:
         raise ValueError(f"ground {ground!r}: expected one of {sorted(GROUNDS)}")
-    bundle = load_bundle(policy_dir)
-    terms = bundle.term_names  # a height-map policy sees the flat map of the flat terrain
+    bundle = load_bundle(policy_dir)  # a height-map policy sees the flat map of the flat terrain
     cfg = evaluation_config(
         get_task("flat").env,
-        terms,
+        bundle,
         seed,
         CommandRanges(heading_mode_probability=0.0),
         num_envs=episodes,

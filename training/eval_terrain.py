@@ -42,7 +42,7 @@ def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float 
     columns = np.repeat(columns.ravel(), reps)
     cfg = evaluation_config(
         get_task("rough").env,  # the terrain tasks' matrix, geometry and contacts
-        bundle.term_names,
+        bundle,
         seed,
         CommandRanges(),
         terrain="matrix",

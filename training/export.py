@@ -7,6 +7,8 @@ import numpy as np
 import torch
 from solo12_policy.bundle import save_bundle
 
+from training.tasks import EnvConfig
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -47,9 +49,8 @@ def actor_normaliser(actor: torch.nn.Module) -> tuple[np.ndarray | None, np.ndar
     return mean, std
 
 
-def export_actor(
-    actor: torch.nn.Module, directory: Path, term_names: tuple[str, ...], training_info: dict
-) -> Path:
+def export_actor(actor: torch.nn.Module, directory: Path, env_cfg: EnvConfig, training_info: dict) -> Path:
+    """The actor as a bundle: observation terms and action clip from the env config it trained in."""
     mean, std = actor_normaliser(actor)
     info = dict(training_info)
     info.setdefault("commit", git_commit())
@@ -61,5 +62,6 @@ def export_actor(
         obs_mean=mean,
         obs_std=std,
         metadata_extra=info,
-        term_names=term_names,
+        term_names=env_cfg.obs_terms,
+        action_clip=env_cfg.clip_actions,
     )

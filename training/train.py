@@ -175,7 +175,7 @@ def train(
         "log_dir": str(log_dir.relative_to(REPO_ROOT)) if log_dir.is_relative_to(REPO_ROOT) else str(log_dir),
         "config": {"env": _jsonable(task.env), "ppo": _jsonable(task.ppo), "description": task.description},
     }
-    path = export_actor(runner.alg.get_policy(), out_dir, task.env.obs_terms, info)
+    path = export_actor(runner.alg.get_policy(), out_dir, task.env, info)
     (log_dir / "bundle_info.json").parent.mkdir(parents=True, exist_ok=True)
     (log_dir / "bundle_info.json").write_text(json.dumps({"bundle": str(path)}, indent=2))
     env.close()

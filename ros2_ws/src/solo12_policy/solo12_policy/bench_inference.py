@@ -48,7 +48,11 @@ def random_bundle(directory: Path, seed: int = 0) -> PolicyBundle:
     rng = np.random.default_rng(seed)
     sizes = [obs_spec.obs_size(obs_spec.FULL_OBS_TERMS), *HIDDEN_SIZES, C.NUM_JOINTS]
     save_bundle(
-        directory, random_layers(rng, sizes), "elu", metadata_extra={"task": "random", "iterations": 0}
+        directory,
+        random_layers(rng, sizes),
+        "elu",
+        metadata_extra={"task": "random", "iterations": 0},
+        action_clip=10.0,
     )
     return load_bundle(directory)
 

@@ -10,13 +10,19 @@ A bundle is a directory:
   divides by (std + eps), store obs_std = std + eps.
 - `metadata.json`: format version, observation terms (name, size, scale,
   noise, clip, from solo12_policy.obs_spec), action size and joint order,
-  nominal pose, action scale, Kp, Kd, torque limit, policy rate, height grid,
+  nominal pose, action scale, action clip (the training env's bound on the
+  raw action, solo12_policy.action_spec), Kp, Kd, torque limit, policy rate, height grid,
   terrain classes, network (activation, layer sizes), training info
   (task, commit, config, iterations: whatever save_bundle's metadata_extra
   holds) and the sha256 of policy.npz.
 
 load_bundle checks everything against what this code produces (the obs spec,
 the robot constants) and raises BundleError with one line saying what differs.
+
+Format versions: 2 (written now) records the clip as `action.clip`. Version 1
+bundles (every bundle exported before it) have no such field; their clip is the
+training config train.py recorded, `training.config.env.clip_actions`, read in one
+place (_version_1_action_clip). A bundle with neither is refused.
 """
 
 import hashlib
@@ -33,10 +39,12 @@ from solo12_description import constants as C
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 
 from solo12_policy import obs_spec
+from solo12_policy.action_spec import check_action_clip
 from solo12_policy.inference import ACTIVATIONS, FastMlp
 
 FORMAT_NAME = "solo12_policy_bundle"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # what save_bundle writes
+READABLE_FORMAT_VERSIONS = (1, 2)
 WEIGHTS_FILE = "policy.npz"
 METADATA_FILE = "metadata.json"
 ACTION_SIZE = C.NUM_JOINTS
@@ -64,11 +72,13 @@ class BundleExpectation:
 
 @dataclass
 class PolicyBundle:
-    """A loaded, checked policy: `act(obs)` gives the raw action (q* = q_init + scale * action)."""
+    """A loaded, checked policy: `act(obs)` gives the raw action; action_spec.targets_from_action
+    with `action_clip` turns it into joint targets."""
 
     path: Path
     metadata: dict
     term_names: tuple[str, ...]
+    action_clip: float  # the training env's bound on the raw action (action.clip)
     layers: list[tuple[np.ndarray, np.ndarray]]
     activation: str
     obs_mean: np.ndarray | None
@@ -114,9 +124,13 @@ def save_bundle(
     obs_std: np.ndarray | None = None,
     metadata_extra: Mapping | None = None,
     term_names: Sequence[str] = obs_spec.FULL_OBS_TERMS,
+    *,
+    action_clip: float,
 ) -> Path:
     """Write a bundle to `directory` (created if needed) and return its path.
 
+    action_clip: the bound the training env clipped raw actions to (EnvConfig.clip_actions); no
+    default, so an exporter cannot leave it out and the node run a different bound.
     metadata_extra: JSON-serialisable training info, stored as metadata["training"];
     expected keys: task, commit, config, iterations. The bundle is loaded back and
     checked before this returns, so a bundle that saves is one that loads.
@@ -129,6 +143,10 @@ def save_bundle(
         raise BundleError(str(error)) from None
     if activation not in ACTIVATIONS:
         raise BundleError(f"unknown activation {activation!r}; supported: {list(ACTIVATIONS)}")
+    try:
+        action_clip = check_action_clip(action_clip)
+    except ValueError as error:
+        raise BundleError(str(error)) from None
     arrays: dict[str, np.ndarray] = {}
     for i, (weight, bias) in enumerate(layers):
         arrays[f"W{i}"] = np.ascontiguousarray(weight, dtype=np.float32)
@@ -160,6 +178,7 @@ def save_bundle(
             "joint_names": list(C.JOINT_NAMES),
             "nominal_joint_pos_rad": C.NOMINAL_JOINT_POS.tolist(),
             "scale_rad": C.ACTION_SCALE_RAD,
+            "clip": action_clip,
         },
         "pd": {
             "kp_nm_per_rad": C.KP_NM_PER_RAD,
@@ -299,6 +318,30 @@ def _check_robot(metadata: Mapping, expect: BundleExpectation) -> None:
             raise BundleError(f"{key} is {value}, this stack runs {shown} {unit}")
 
 
+def _version_1_action_clip(metadata: Mapping) -> float:
+    """The clip of a format-1 bundle: train.py recorded the env config, clip_actions included."""
+    try:
+        value = metadata["training"]["config"]["env"]["clip_actions"]
+    except (KeyError, TypeError):
+        raise BundleError(
+            "format_version 1 bundle without training.config.env.clip_actions: its action clip is "
+            "unknown; re-export it from its checkpoint (training.train --resume CKPT --iterations 0)"
+        ) from None
+    try:
+        return check_action_clip(value)
+    except ValueError as error:
+        raise BundleError(f"training.config.env.clip_actions: {error}") from None
+
+
+def _action_clip(metadata: Mapping) -> float:
+    if metadata["format_version"] == 1:
+        return _version_1_action_clip(metadata)
+    try:
+        return check_action_clip(_get(metadata, "action.clip"))
+    except ValueError as error:
+        raise BundleError(f"action.clip: {error}") from None
+
+
 def load_bundle(directory: str | Path, expect: BundleExpectation | None = None) -> PolicyBundle:
     """Load and check a bundle; BundleError (one line) for anything this stack can't run."""
     expect = expect or BundleExpectation()
@@ -313,9 +356,10 @@ def load_bundle(directory: str | Path, expect: BundleExpectation | None = None) 
         raise BundleError(f"{metadata_path} is not valid JSON: {error}") from None
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT_NAME:
         raise BundleError(f"{metadata_path} is not a {FORMAT_NAME} (format {metadata.get('format')!r})")
-    if metadata.get("format_version") != FORMAT_VERSION:
+    if metadata.get("format_version") not in READABLE_FORMAT_VERSIONS:
         raise BundleError(
-            f"format_version {metadata.get('format_version')!r}, this loader reads {FORMAT_VERSION}"
+            f"format_version {metadata.get('format_version')!r}, this loader reads "
+            f"{' and '.join(map(str, READABLE_FORMAT_VERSIONS))}"
         )
 
     weights_bytes = weights_path.read_bytes()
@@ -336,6 +380,7 @@ def load_bundle(directory: str | Path, expect: BundleExpectation | None = None) 
 
     term_names = _check_terms(metadata, expect)
     _check_robot(metadata, expect)
+    action_clip = _action_clip(metadata)
     activation = _get(metadata, "network.activation")
     if activation not in ACTIVATIONS:
         raise BundleError(f"unknown activation {activation!r}; supported: {list(ACTIVATIONS)}")
@@ -357,6 +402,7 @@ def load_bundle(directory: str | Path, expect: BundleExpectation | None = None) 
         path=directory,
         metadata=metadata,
         term_names=term_names,
+        action_clip=action_clip,
         layers=[(arrays[f"W{i}"], arrays[f"b{i}"]) for i in range(num_layers)],
         activation=activation,
         obs_mean=arrays.get("obs_mean"),

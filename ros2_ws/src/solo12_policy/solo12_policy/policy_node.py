@@ -1,7 +1,7 @@
 """policy_node: the 100 Hz locomotion policy between the sensors and the PD bridge.
 
 Subscribes joint_states, imu, odom, height_map, cmd_vel; publishes joint_targets
-(JointState, position q* = NOMINAL + ACTION_SCALE * action, header.stamp = the
+(JointState, position q* = action_spec.targets_from_action, header.stamp = the
 stamp of the joint state used) and diagnostics at 1 Hz. The logic is in
 policy_runtime (ROS-free); this file adapts messages and time.
 
@@ -39,13 +39,7 @@ from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, deco
 from solo12_policy.bundle import BundleError, load_bundle
 from solo12_policy.command_filter import CommandFilter
 from solo12_policy.inference import limit_blas_threads
-from solo12_policy.policy_runtime import (
-    InputRejected,
-    PolicyRuntime,
-    StepResult,
-    Timeouts,
-    training_action_clip,
-)
+from solo12_policy.policy_runtime import InputRejected, PolicyRuntime, StepResult, Timeouts
 from solo12_policy.shipped_policy import default_policy_dir
 
 INPUTS = ("joint_states", "imu", "odom", "height_map", "cmd_vel")
@@ -91,13 +85,12 @@ class PolicyNode(Node):
         # One BLAS thread: a second one fights the sim for the 2 cores and costs ms at p99.
         blas_limited = limit_blas_threads(1)
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-        action_clip = training_action_clip(bundle.metadata)
         self.runtime = PolicyRuntime(
             bundle,
             bundle.term_names,
             timeouts,
             CommandFilter(timeout_s=cmd_timeout_s),
-            action_clip=action_clip,
+            action_clip=bundle.action_clip,
         )
 
         self.inference_ms = RollingStats(window)
@@ -140,7 +133,7 @@ class PolicyNode(Node):
             set_thread_fifo(rt_priority - 1)
         self.get_logger().info(
             f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
-            f"{bundle.obs_size} values, {rate_hz:g} Hz, action clip {action_clip}; "
+            f"{bundle.obs_size} values, {rate_hz:g} Hz, action clip {bundle.action_clip:g}; "
             f"one BLAS thread: {blas_limited}"
         )
 

@@ -7,8 +7,9 @@ non-finite values, and odom and height maps beyond the physical bounds of
 solo12_description.sensor_bounds (odom x = 1e9 is finite, but no robot is there);
 a rejected input then ages like a missing one. `step(now_s)`
 then builds the observation the bundle names (solo12_policy.obs_spec), runs the
-policy and returns joint targets q* = NOMINAL_JOINT_POS + ACTION_SCALE_RAD * action,
-or None with the reason why nothing may be published:
+policy and returns joint targets from solo12_policy.action_spec.targets_from_action
+with the bundle's action clip (as the training env computes them), or None with the
+reason why nothing may be published:
 
 - joint states, IMU older than 50 ms, odom older than 100 ms (or never received):
   publish nothing. The bridge's target watchdog (50 ms) then puts the robot in
@@ -38,6 +39,7 @@ from solo12_description.sensor_bounds import heights_violation, odom_violation
 from solo12_pd_bridge.joint_order import JointNameError, name_permutation, ordered
 
 from solo12_policy import obs_spec
+from solo12_policy.action_spec import check_action_clip, targets_from_action
 from solo12_policy.command_filter import CommandFilter, CommandUpdate
 
 JOINT_STATE_TIMEOUT_S = 0.05
@@ -75,15 +77,6 @@ class StepResult:
     phase_error_s: float | None = None
 
 
-def training_action_clip(metadata: dict) -> float | None:
-    """The bound the training env put on raw actions, from the bundle's training config, if recorded."""
-    try:
-        value = float(metadata["training"]["config"]["env"]["clip_actions"])
-    except (KeyError, TypeError, ValueError):
-        return None
-    return value if value > 0.0 else None
-
-
 def _finite(name: str, values: Sequence[float], size: int) -> np.ndarray:
     array = np.asarray(values, dtype=np.float64)
     if array.shape != (size,):
@@ -102,24 +95,19 @@ class PolicyRuntime:
         term_names: Sequence[str],
         timeouts: Timeouts = Timeouts(),  # noqa: B008 (frozen dataclass: immutable default)
         command_filter: CommandFilter | None = None,
-        nominal_joint_pos: np.ndarray = C.NOMINAL_JOINT_POS,
-        action_scale_rad: float = C.ACTION_SCALE_RAD,
-        action_clip: float | None = None,
         clock=time.monotonic,
+        *,
+        action_clip: float,
     ) -> None:
-        """action_clip: the training env's bound on the raw action (clipped before it becomes the
-        target and the next observation's previous action, as in training); None: no clip."""
+        """action_clip: the bundle's action clip (PolicyBundle.action_clip), the training env's bound
+        on the raw action; required, so the node cannot run a policy unclipped by omission."""
         self.policy = policy
         obs_spec.spec_terms(term_names)  # unknown or reordered names fail here, not at the first tick
         self.term_names = tuple(term_names)
         self.uses_heights = "heights" in self.term_names
         self.timeouts = timeouts
         self.commands = command_filter or CommandFilter()
-        self.nominal = np.asarray(nominal_joint_pos, dtype=np.float64).copy()
-        self.action_scale = float(action_scale_rad)
-        if action_clip is not None and not action_clip > 0.0:
-            raise ValueError(f"action_clip must be > 0, got {action_clip}")
-        self.action_clip = action_clip
+        self.action_clip = check_action_clip(action_clip)
         self.clock = clock
         self.last_action = np.zeros(C.NUM_JOINTS)
         self._lock = threading.Lock()
@@ -252,10 +240,7 @@ class PolicyRuntime:
         if action.shape != (C.NUM_JOINTS,) or not np.all(np.isfinite(action)):
             self.last_action = np.zeros(C.NUM_JOINTS)
             return StepResult(None, f"policy output not 12 finite values: {action[:12].tolist()}")
-        if self.action_clip is not None:
-            action = np.clip(action, -self.action_clip, self.action_clip)
-        self.last_action = action
-        q_target = self.nominal + self.action_scale * action
+        self.last_action, q_target = targets_from_action(action, self.action_clip)
         return StepResult(
             q_target_rad=q_target,
             reason="",
