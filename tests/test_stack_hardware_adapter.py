@@ -7,7 +7,7 @@ whose simulated drivers keep wall time (pybullet_robot_adapter). The robot stand
 vx 0.3 m/s for 10 s and must cover >= 2 m along its heading without falling; every node is ended
 by the session (SIGINT, then SIGKILL).
 
-Watchdogs as in the sim session, for this VM's host stalls (stack_session.SIM_BRIDGE_PARAMS): the
+Watchdogs as in the sim session, for this VM's host stalls (sim_stack.SIM_WATCHDOG_S): the
 bridge and policy run 0.25 s joint-state/IMU/target timeouts, and hardware_node's command timeout
 (50 ms on the robot) is 0.25 s through a copy of the shipped config. No wall-clock assertions.
 """

@@ -3,6 +3,7 @@
 import signal
 
 import pytest
+from solo12_sim.sim_stack import SIM_WATCHDOG_S
 from solo12_sim.stack_session import StackSession, parse_params
 from solo12_sim.stack_supervisor import (
     DEFAULT_DOMAIN_ID,
@@ -19,8 +20,8 @@ from solo12_sim.stack_supervisor import (
 pytestmark = pytest.mark.ros  # needs the colcon install (ament index) sourced
 
 
-def test_stack_nodes_in_start_order_with_the_policy_parameter():
-    specs = stack_nodes("/tmp/bundle", course="trench", node_params={"sim_node": {"gui": False}})
+def test_stack_nodes_in_start_order_with_the_arguments_and_the_sim_watchdogs():
+    specs = stack_nodes("/tmp/bundle", course="trench", gui=False)
     assert [s.executable for s in specs] == [
         "sim_node",
         "heightmap_node",
@@ -28,10 +29,26 @@ def test_stack_nodes_in_start_order_with_the_policy_parameter():
         "policy_node",
         "pd_bridge_node",
     ]
-    assert specs[3].params == {"policy": "/tmp/bundle"}
+    policy_watchdogs = dict.fromkeys(
+        ("joint_state_timeout_s", "imu_timeout_s", "odom_timeout_s"), SIM_WATCHDOG_S
+    )
+    bridge_watchdogs = dict.fromkeys(
+        ("joint_state_timeout_s", "imu_timeout_s", "target_timeout_s"), SIM_WATCHDOG_S
+    )
+    assert specs[3].params == {**policy_watchdogs, "policy": "/tmp/bundle"}
     # The sim and the height-map sampler must build the same course.
     assert specs[0].params == {"course": "trench", "gui": False} and specs[1].params == {"course": "trench"}
-    assert all(spec.params == {} for spec in stack_nodes())  # no options: every node's own defaults
+    # No arguments: the description's fixed parameters only (the simulation's watchdogs).
+    assert {s.executable: s.params for s in stack_nodes()} == {
+        "sim_node": {},
+        "heightmap_node": {},
+        "classifier_node": {},
+        "policy_node": policy_watchdogs,
+        "pd_bridge_node": bridge_watchdogs,
+    }
+    # A caller's own parameters come last: they override the description's.
+    bridge = stack_nodes(node_params={"pd_bridge_node": {"imu_timeout_s": 0.1}})[4]
+    assert bridge.params == {**bridge_watchdogs, "imu_timeout_s": 0.1}
     with pytest.raises(ValueError, match="unknown node"):
         stack_nodes(node_params={"sim": {}})
 

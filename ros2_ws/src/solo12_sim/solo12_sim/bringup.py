@@ -3,7 +3,8 @@
     python -m solo12_sim.bringup [--headless] [--duration S] [--course NAME] [--commands NAME]
                                  [--policy DIR] [--out DIR]
 
-Starts sim_node, heightmap_node, classifier_node, policy_node and pd_bridge_node
+Starts the nodes of the stack description (sim_stack: sim_node, heightmap_node,
+classifier_node, policy_node, pd_bridge_node, with the simulation's watchdog values)
 as separate processes from the colcon install (run it under scripts/with_ros.sh),
 each with its own log file, waits until they are up, stands the robot up,
 switches the bridge to walking, drives the cmd_vel script (`--commands`,
@@ -248,12 +249,12 @@ def run(args: argparse.Namespace, stop: StopSignals) -> int:
     except (ValueError, RuntimeError) as exc:
         print(exc, file=sys.stderr)
         return 2
-    node_params.setdefault("sim_node", {}).setdefault("gui", not args.headless)
     session = StackSession(
         out / "logs",
         domain_id=domain_id,
         policy_dir=args.policy,
         course=args.course,
+        gui=not args.headless,
         node_params=node_params,
         stop=stop,
     )
@@ -263,9 +264,8 @@ def run(args: argparse.Namespace, stop: StopSignals) -> int:
     exit_code = 0
     window: list[float] = []
     try:
-        print(
-            "starting sim_node, heightmap_node, classifier_node, policy_node, pd_bridge_node ...", flush=True
-        )
+        nodes = ", ".join(spec.executable for spec in session.supervisor.specs)
+        print(f"starting {nodes} ...", flush=True)
         stop.check()  # a Ctrl-C before any node runs
         session.start()
         print("stack up; standing up", flush=True)

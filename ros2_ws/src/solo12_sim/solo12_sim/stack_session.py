@@ -1,10 +1,11 @@
 """Bring the whole stack up to walking and down again: shared by bringup, bench_loop and the tests.
 
-`StackSession` = the process supervisor (five nodes from the colcon install,
-one log file each) + a `StackClient` on the same domain. `start()` waits until
-every node is up (odom, height map, terrain class, bridge state and policy
-targets all arriving), `stand_up_and_walk()` calls pd_bridge/stand_up, waits
-for `standing`, calls pd_bridge/walk and waits for `walking`. Failures raise
+`StackSession` = the process supervisor (the nodes of the stack description,
+solo12_sim.sim_stack, from the colcon install, one log file each) + a
+`StackClient` on the same domain. `start()` waits until every node is up (odom,
+height map, terrain class, bridge state and policy targets all arriving),
+`stand_up_and_walk()` calls pd_bridge/stand_up, waits for `standing`, calls
+pd_bridge/walk and waits for `walking`. Failures raise
 `StackError` with a one-line reason naming the node and the tail of its log.
 
 SIGINT/SIGTERM while a session runs (from start() to stop()) are a flag that its client
@@ -25,9 +26,9 @@ from pathlib import Path
 
 from solo12_node_kit.stop_signals import StopSignals
 
+from solo12_sim.sim_stack import SESSION_NODES
 from solo12_sim.stack_client import StackClient
 from solo12_sim.stack_supervisor import (
-    STACK_NODES,
     DomainClaim,
     NodeSpec,
     StackSupervisor,
@@ -36,14 +37,6 @@ from solo12_sim.stack_supervisor import (
 )
 
 SETTLE_AFTER_START_S = 2.0
-# The bridge's watchdogs (joint states 20 ms, IMU 50 ms, targets 50 ms) are set for the real
-# robot, whose loop runs on a dedicated core. On this 2-core VM class a plain Python thread that
-# sleeps 1 ms, with nothing else running, is stalled by the host far beyond them (measured over
-# 30 s: 22 gaps > 50 ms, 6 > 100 ms, max 155 ms), so the hardware figures damp a healthy sim
-# stack every few seconds. The sim stack therefore runs the bridge with 0.25 s watchdogs unless
-# the caller's node_params say otherwise: a dead policy is then damped within ~0.25 s.
-SIM_BRIDGE_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25, "target_timeout_s": 0.25}
-SIM_POLICY_PARAMS = {"joint_state_timeout_s": 0.25, "imu_timeout_s": 0.25, "odom_timeout_s": 0.25}
 
 
 class StackError(RuntimeError):
@@ -61,8 +54,13 @@ class StackSession:
         env: Mapping[str, str] | None = None,
         actuator: NodeSpec | None = None,
         stop: StopSignals | None = None,
+        gui: bool | None = None,
     ) -> None:
-        """node_params: extra parameters by executable name, e.g. {"sim_node": {"gui": True}}.
+        """The nodes and their parameters: the stack description (sim_stack, the launch file's too),
+        with course, policy_dir and gui (None: the node's default) as its arguments.
+
+        node_params: extra parameters by executable name, e.g. {"pd_bridge_node": {"imu_timeout_s": 0.1}};
+        they override the description's (the simulation's watchdog values).
 
         actuator: the node that owns the actuators in place of sim_node (e.g. hardware_node);
         every other node runs unchanged, which is the point of the topic contract.
@@ -79,12 +77,8 @@ class StackSession:
             self._claim = DomainClaim()
             domain_id = self._claim.domain_id
         self.env = ros_environment(domain_id, base=base)
-        params = {node: dict(values) for node, values in (node_params or {}).items()}
-        params["pd_bridge_node"] = {**SIM_BRIDGE_PARAMS, **params.get("pd_bridge_node", {})}
-        params["policy_node"] = {**SIM_POLICY_PARAMS, **params.get("policy_node", {})}
-        node_params = params
         self.domain_id = int(self.env["ROS_DOMAIN_ID"])
-        specs = stack_nodes(policy_dir, course, node_params)
+        specs = stack_nodes(policy_dir, course, node_params, gui=gui)
         if actuator is not None:
             specs = [actuator if spec.executable == "sim_node" else spec for spec in specs]
         self.supervisor = StackSupervisor(specs, Path(log_dir), self.env)
@@ -220,7 +214,7 @@ def parse_params(items: list[str]) -> dict[str, dict[str, object]]:
 
     Values: true/false -> bool, then int, then float, else the text. ValueError for a bad item.
     """
-    nodes = [exe for _, exe in STACK_NODES]
+    nodes = [node.executable for node in SESSION_NODES]
     params: dict[str, dict[str, object]] = {}
     for item in items:
         key, sep, text = item.partition("=")

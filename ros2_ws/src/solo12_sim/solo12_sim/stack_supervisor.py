@@ -1,4 +1,4 @@
-"""Start and end the five stack nodes as separate processes from the colcon install (ROS-free).
+"""Start and end the stack's nodes (sim_stack) as separate processes from the colcon install (ROS-free).
 
 One helper for `bringup`, `bench_loop` and the sim-in-the-loop tests. Each
 node is found the way `ros2 run PKG EXE` finds it (ament index prefix, then
@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from solo12_node_kit.stop_signals import reset_in_child
+
+from solo12_sim.sim_stack import SESSION_NODES, node_parameters
 
 # Outside the 1..100 range the tests lock, so a demo never lands in a test's graph. Two demos
 # at once on one machine each claim their own id from DEFAULT_DOMAIN_IDS (a file lock each).
@@ -83,41 +85,33 @@ class NodeSpec:
         return self.executable
 
 
-STACK_NODES = (
-    ("solo12_sim", "sim_node"),
-    ("solo12_terrain_classifier", "heightmap_node"),
-    ("solo12_terrain_classifier", "classifier_node"),
-    ("solo12_policy", "policy_node"),
-    ("solo12_pd_bridge", "pd_bridge_node"),
-)
-
-
 def stack_nodes(
     policy_dir: str | None = None,
     course: str | None = None,
     node_params: Mapping[str, Mapping[str, object]] | None = None,
+    gui: bool | None = None,
 ) -> list[NodeSpec]:
-    """The five nodes in start order: sensors first, then the consumers, the bridge last.
+    """The session's nodes of the stack description (sim_stack), in start order, with their parameters.
 
-    course goes to sim_node and heightmap_node (both must build the same terrain);
-    policy_dir to policy_node; node_params adds parameters by executable name.
+    course goes to sim_node and heightmap_node (both must build the same terrain), policy_dir to
+    policy_node, gui to sim_node (None: not passed, the node's default); node_params adds or
+    overrides parameters by executable name (the simulation's watchdog values included).
     """
     extra = dict(node_params or {})
-    unknown = set(extra) - {exe for _, exe in STACK_NODES}
+    executables = [node.executable for node in SESSION_NODES]
+    unknown = set(extra) - set(executables)
     if unknown:
-        raise ValueError(
-            f"parameters for unknown node(s) {sorted(unknown)}; nodes: {[e for _, e in STACK_NODES]}"
+        raise ValueError(f"parameters for unknown node(s) {sorted(unknown)}; nodes: {executables}")
+    given = {"course": course, "policy": None if policy_dir is None else str(policy_dir), "gui": gui}
+    arguments = {name: value for name, value in given.items() if value is not None}
+    return [
+        NodeSpec(
+            node.package,
+            node.executable,
+            {**node_parameters(node, arguments), **extra.get(node.executable, {})},
         )
-    specs = []
-    for package, executable in STACK_NODES:
-        params: dict[str, object] = {}
-        if course is not None and executable in ("sim_node", "heightmap_node"):
-            params["course"] = course
-        if policy_dir is not None and executable == "policy_node":
-            params["policy"] = str(policy_dir)
-        params.update(extra.get(executable, {}))
-        specs.append(NodeSpec(package, executable, params))
-    return specs
+        for node in SESSION_NODES
+    ]
 
 
 def executable_path(package: str, executable: str) -> Path:
