@@ -11,7 +11,6 @@
   <!-- run_node, parameters, QoS, real-time helpers: the node kit, the lowest package -->
   <exec_depend>solo12_node_kit</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <!-- the SOLO12 URDF and meshes (PyPI wheel example-robot-data in the venv) -->
   <exec_depend>example-robot-data</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -13,7 +13,6 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>solo12_description</exec_depend>
   <exec_depend>solo12_policy</exec_depend>
 
