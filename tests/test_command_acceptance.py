@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 from solo12_description import constants as C
+from solo12_hardware.hardware_config import default_config_path, load_config
 from solo12_pd_bridge.command_acceptance import KINDS, CommandAcceptance, CommandBounds, CommandWatchdog
-from solo12_pd_bridge.hardware_config import default_config_path, load_config
 from solo12_pd_bridge.joint_command_codec import JointCommand, encode
 from solo12_pd_bridge.safety import SafetyStateMachine, State
 

@@ -15,8 +15,8 @@ import pybullet as pb
 import pytest
 from solo12_description import constants as C
 from solo12_description import mujoco_model, pybullet_model, urdf_source
+from solo12_description.pd_law import pd_torque
 from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_path, solo12_urdf_text
-from solo12_pd_bridge.pd_law import pd_torque
 
 SETTLE_S = 1.0
 STAND_S = 5.0

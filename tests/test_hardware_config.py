@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 import yaml
-from solo12_pd_bridge.hardware_config import ConfigError, config_from_dict, default_config_path, load_config
+from solo12_hardware.hardware_config import ConfigError, config_from_dict, default_config_path, load_config
 
 
 def shipped() -> dict:

@@ -14,8 +14,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from solo12_description import constants as C
-from solo12_pd_bridge.hardware_config import default_config_path, load_config
-from solo12_pd_bridge.hardware_loop import HardwareLoop, LoopState, MotorJointMap, RobotReading
+from solo12_hardware.hardware_config import default_config_path, load_config
+from solo12_hardware.hardware_loop import HardwareLoop, LoopState, MotorJointMap, RobotReading
 from solo12_pd_bridge.joint_command_codec import JointCommand
 
 CONFIG = load_config(default_config_path())

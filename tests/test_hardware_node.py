@@ -13,8 +13,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_harness import NodeProcess
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
+from solo12_hardware.hardware_config import default_config_path
 from solo12_pd_bridge import joint_command_codec as codec
-from solo12_pd_bridge.hardware_config import default_config_path
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -48,7 +48,7 @@ def exit_line(proc: NodeProcess, timeout_s: float) -> tuple[int | None, str]:
 def test_no_robot_fails_within_5_s_with_the_reason_and_the_fix(domain_id, tmp_path):
     config = write_config(tmp_path, interface="enxsolo12none")
     started = time.monotonic()
-    with NodeProcess("solo12_pd_bridge", "hardware_node", domain_id, params={"config": config}) as proc:
+    with NodeProcess("solo12_hardware", "hardware_node", domain_id, params={"config": config}) as proc:
         rc, line = exit_line(proc, 5.0)
         elapsed_s = time.monotonic() - started
     assert rc == 1, f"expected exit code 1 within 5 s, got {rc} after {elapsed_s:.1f} s: {proc.output()}"
@@ -58,7 +58,7 @@ def test_no_robot_fails_within_5_s_with_the_reason_and_the_fix(domain_id, tmp_pa
 
 
 def test_shipped_config_on_a_machine_without_the_robot_exits_with_one_line(domain_id):
-    with NodeProcess("solo12_pd_bridge", "hardware_node", domain_id) as proc:
+    with NodeProcess("solo12_hardware", "hardware_node", domain_id) as proc:
         rc, line = exit_line(proc, 5.0)
     assert rc == 1, proc.output()
     assert line.startswith("hardware_node: ") and "robot.interface" in line
@@ -66,7 +66,7 @@ def test_shipped_config_on_a_machine_without_the_robot_exits_with_one_line(domai
 
 
 def test_unknown_adapter_is_refused(domain_id):
-    with NodeProcess("solo12_pd_bridge", "hardware_node", domain_id, params={"adapter": "gazebo"}) as proc:
+    with NodeProcess("solo12_hardware", "hardware_node", domain_id, params={"adapter": "gazebo"}) as proc:
         rc, line = exit_line(proc, 5.0)
     assert rc == 1 and "adapter='gazebo': expected one of ('odri', 'pybullet')" in line
 
@@ -90,7 +90,7 @@ def test_pybullet_adapter_topics_commands_and_command_timeout(domain_id, probe, 
     node.create_timer(0.01, lambda: sending["on"] and command_pub.publish(codec.encode(hold)))
 
     params = {"adapter": "pybullet", "config": config}
-    with NodeProcess("solo12_pd_bridge", "hardware_node", domain_id, params=params) as proc:
+    with NodeProcess("solo12_hardware", "hardware_node", domain_id, params=params) as proc:
         assert probe.spin_until(lambda: got["odom"] and got["imu"] and got["state"], 30.0), proc.output()
         assert got["state"][-1] == "passive"  # calibrated, no command yet
         joints = got["joint_states"][-1]
@@ -141,7 +141,7 @@ def test_pd_bridge_stands_the_robot_up_through_hardware_node(domain_id, probe, t
     relaxed = {"joint_state_timeout_s": 0.5, "imu_timeout_s": 0.5}
     hw_params = {"adapter": "pybullet", "config": config}
     with (
-        NodeProcess("solo12_pd_bridge", "hardware_node", domain_id, params=hw_params) as hardware,
+        NodeProcess("solo12_hardware", "hardware_node", domain_id, params=hw_params) as hardware,
         NodeProcess("solo12_pd_bridge", "pd_bridge_node", domain_id, params=relaxed) as bridge_node,
     ):
         assert probe.spin_until(lambda: odom and bridge, 30.0), hardware.output() + bridge_node.output()

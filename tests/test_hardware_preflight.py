@@ -1,8 +1,8 @@
 """odri_adapter.preflight: the one-line reasons given before ODRI ever touches the network."""
 
 import pytest
-from solo12_pd_bridge.hardware_loop import AdapterError
-from solo12_pd_bridge.odri_adapter import preflight
+from solo12_hardware.hardware_loop import AdapterError
+from solo12_hardware.odri_adapter import preflight
 
 
 def fake_net(tmp_path, **interfaces):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 from solo12_description import constants as C
-from solo12_pd_bridge.hardware_config import default_config_path, load_config
-from solo12_pd_bridge.hardware_loop import HardwareLoop, LoopState
+from solo12_hardware.hardware_config import default_config_path, load_config
+from solo12_hardware.hardware_loop import HardwareLoop, LoopState
+from solo12_hardware.pybullet_robot_adapter import PyBulletRobotAdapter
 from solo12_pd_bridge.joint_command_codec import JointCommand
-from solo12_sim.pybullet_robot_adapter import PyBulletRobotAdapter
 
 CONFIG = load_config(default_config_path())
 

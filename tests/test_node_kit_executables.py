@@ -65,7 +65,7 @@ CASES: dict[tuple[str, str], Case | None] = {
     ),
     ("solo12_pd_bridge", "pd_bridge_node"): Case(("rate_hz", "fast"), {"rate_hz": 100}, "rate_hz"),
     # The simulated stand-in for the robot, at normal priority: a test must not take a core.
-    ("solo12_pd_bridge", "hardware_node"): Case(
+    ("solo12_hardware", "hardware_node"): Case(
         ("loop_rate_hz", "fast"),
         {"adapter": "pybullet", "loop_rate_hz": 1000, "realtime_priority": 0},
         "loop_rate_hz",

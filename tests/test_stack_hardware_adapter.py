@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from solo12_pd_bridge.hardware_config import default_config_path
+from solo12_hardware.hardware_config import default_config_path
 from solo12_sim.stack_session import StackSession
 from solo12_sim.stack_supervisor import NodeSpec
 from solo12_sim.world import FALL_BASE_HEIGHT_M, FALL_TILT_RAD
@@ -44,7 +44,7 @@ def hardware_actuator(tmp_path: Path) -> NodeSpec:
     path.write_text(yaml.safe_dump(config))
     # joint_states/imu at 250 Hz as sim_node publishes them; odom every other one (sim_node: 100 Hz).
     params = {"adapter": "pybullet", "config": str(path), "publish_rate_hz": 250.0, "odom_rate_hz": 125.0}
-    return NodeSpec("solo12_pd_bridge", "hardware_node", params)
+    return NodeSpec("solo12_hardware", "hardware_node", params)
 
 
 @pytest.fixture

@@ -3,7 +3,7 @@
 <package format="3">
   <name>solo12_pd_bridge</name>
   <version>0.1.0</version>
-  <description>PD law, safety state machine and PD bridge node; SOLO12 hardware driver on ODRI.</description>
+  <description>Safety state machine, PD bridge node, the /joint_commands codec and command acceptance.</description>
   <maintainer email="dev@solo12-stack.org">SOLO12 stack developers</maintainer>
   <license>BSD-3-Clause</license>
 
@@ -14,11 +14,9 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>solo12_description</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

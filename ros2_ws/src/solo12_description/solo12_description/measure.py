@@ -30,10 +30,10 @@ import time
 
 import mujoco
 import numpy as np
-from solo12_pd_bridge.pd_law import pd_torque
 
 from solo12_description import constants as C
 from solo12_description import mujoco_model
+from solo12_description.pd_law import pd_torque
 
 SETTLE_S = 1.0
 MUJOCO_DT_S = 0.005

@@ -12,7 +12,7 @@ alone does not give, and this module adds:
   upper legs, and those contacts would triple the step time;
 - 12 position actuators named and ordered as constants.JOINT_NAMES with
   kp = KP_NM_PER_RAD, kv = KD_NM_S_PER_RAD, force range +-TORQUE_LIMIT_NM,
-  i.e. MuJoCo evaluates solo12_pd_bridge.pd_law.pd_torque (with dq_ref = 0,
+  i.e. MuJoCo evaluates pd_law.pd_torque (with dq_ref = 0,
   tau_ff = 0) at every physics step, ctrl being q_ref;
 - sensors a batched trainer can read from sensordata alone (see
   `sensor_slices`).

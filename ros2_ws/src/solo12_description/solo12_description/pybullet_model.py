@@ -26,6 +26,8 @@ from solo12_description.urdf_source import solo12_urdf_text
 # Lateral friction of the feet; the ground's own friction multiplies with it
 # in Bullet, and its default is 1.0.
 FOOT_LATERAL_FRICTION = 1.0
+# The ground's: sim_node's world and the hardware driver's PyBullet stand-in set it alike.
+GROUND_LATERAL_FRICTION = 1.0
 
 
 @dataclass(frozen=True)

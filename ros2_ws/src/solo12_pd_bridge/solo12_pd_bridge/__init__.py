@@ -1,1 +1,1 @@
-"""PD law, safety state machine and PD bridge node; SOLO12 hardware driver on ODRI."""
+"""Safety state machine, PD bridge node, the /joint_commands codec and command acceptance."""

@@ -6,7 +6,7 @@
     state = world.read_state()  # joints, base pose and body-frame twist, IMU, base contact, fallen
 
 Physics runs at 1 kHz. At every step the latest JointCommand goes through
-solo12_pd_bridge.pd_law.pd_torque (saturated at the torque limit), as the SOLO12
+solo12_description.pd_law.pd_torque (saturated at the torque limit), as the SOLO12
 motor drivers do on the robot; with no command (None) the joints are free.
 The ground is a course of solo12_terrain_classifier.courses (a name such as
 "flat" or "trench_bridge", or a YAML path), the same file heightmap_node reads;
@@ -27,16 +27,15 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 from solo12_description import constants as C
-from solo12_description.pybullet_model import Solo12PyBullet, load_solo12
+from solo12_description.pd_law import pd_torque
+from solo12_description.pybullet_model import GROUND_LATERAL_FRICTION, Solo12PyBullet, load_solo12
 from solo12_pd_bridge.joint_command_codec import JointCommand
-from solo12_pd_bridge.pd_law import pd_torque
 from solo12_terrain_classifier.courses import Course, load_course
 from solo12_terrain_classifier.engines import load_course_pybullet
 from solo12_terrain_classifier.solids import surface_height
 
 PHYSICS_DT_S = 0.001  # 1 kHz, the rate the PD law runs at in simulation
 DEFAULT_COURSE = "flat"
-GROUND_LATERAL_FRICTION = 1.0
 FALL_TILT_RAD = 1.0  # |roll| or |pitch| beyond this counts as a fall (the bridge's default tilt limit)
 # Base this low above the terrain under it counts as a fall: it stands at about 0.2 m, lies at 0.03 m.
 FALL_BASE_HEIGHT_M = 0.08

@@ -43,15 +43,15 @@ from typing import Protocol
 
 import numpy as np
 from solo12_description import constants as C
-
 from solo12_pd_bridge.command_acceptance import (
     LOOP_STALL_S,
     CommandAcceptance,
     CommandBounds,
     CommandWatchdog,
 )
-from solo12_pd_bridge.hardware_config import HardwareConfig
 from solo12_pd_bridge.joint_command_codec import JointCommand
+
+from solo12_hardware.hardware_config import HardwareConfig
 
 # How far past its limit a joint may be before that is a breach (rad): PD overshoot of a reference
 # clipped to the limit is a few mrad; a wrong calibration is a multiple of 2 pi / 9 = 0.70 rad.

@@ -5,7 +5,7 @@ are in MOTOR order with the config's motor numbers, polarities and index
 offsets applied in reverse, so hardware_loop.MotorJointMap really has to undo
 them; before `calibrate()` the encoders count from their power-on angle (as a
 real incremental encoder does), after it from the index. `send()` plays the
-motor drivers: it evaluates the PD law (solo12_pd_bridge.pd_law) from the sent
+motor drivers: it evaluates the PD law (solo12_description.pd_law) from the sent
 references and gains at every 1 kHz physics step, saturated at the config's
 current limit, and `enter_safety()` switches to the drivers' safety
 controller (zero references, damping only), whatever is sent afterwards.
@@ -39,12 +39,11 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 from solo12_description import constants as C
-from solo12_description.pybullet_model import Solo12PyBullet, load_solo12
-from solo12_pd_bridge.hardware_config import HardwareConfig
-from solo12_pd_bridge.hardware_loop import BaseGroundTruth, MotorJointMap, RobotReading
-from solo12_pd_bridge.pd_law import pd_torque
+from solo12_description.pd_law import pd_torque
+from solo12_description.pybullet_model import GROUND_LATERAL_FRICTION, Solo12PyBullet, load_solo12
 
-from solo12_sim.world import GROUND_LATERAL_FRICTION
+from solo12_hardware.hardware_config import HardwareConfig
+from solo12_hardware.hardware_loop import BaseGroundTruth, MotorJointMap, RobotReading
 
 PHYSICS_DT_S = 0.001  # the drivers' PD law and the physics, 1 kHz (the master board's cycle rate)
 # Wall-clock mode: at most this many physics steps per send() (10 ms of robot time, about 1 ms of

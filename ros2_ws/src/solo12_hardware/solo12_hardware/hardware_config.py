@@ -108,7 +108,7 @@ def default_config_path() -> Path:
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        installed = Path(get_package_share_directory("solo12_pd_bridge")) / "config" / "solo12_hardware.yaml"
+        installed = Path(get_package_share_directory("solo12_hardware")) / "config" / "solo12_hardware.yaml"
         if installed.is_file():
             return installed
     except (ImportError, LookupError, ValueError, OSError):  # not installed or no ROS environment

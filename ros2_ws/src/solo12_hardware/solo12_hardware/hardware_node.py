@@ -39,8 +39,8 @@ from solo12_node_kit.realtime import set_thread_fifo
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from solo12_pd_bridge.hardware_config import ConfigError, HardwareConfig, default_config_path, load_config
-from solo12_pd_bridge.hardware_loop import AdapterError, HardwareLoop, LoopOutput, LoopState, RobotAdapter
+from solo12_hardware.hardware_config import ConfigError, HardwareConfig, default_config_path, load_config
+from solo12_hardware.hardware_loop import AdapterError, HardwareLoop, LoopOutput, LoopState, RobotAdapter
 
 ADAPTERS = ("odri", "pybullet")
 SCHEDULE_RESET_CYCLES = 10  # this many cycles behind: restart the schedule instead of bursting
@@ -55,11 +55,11 @@ class StartupError(RuntimeError):
 
 def make_adapter(name: str, config: HardwareConfig) -> RobotAdapter:
     if name == "odri":
-        from solo12_pd_bridge.odri_adapter import OdriAdapter
+        from solo12_hardware.odri_adapter import OdriAdapter
 
         return OdriAdapter(config)
     if name == "pybullet":
-        from solo12_sim.pybullet_robot_adapter import PyBulletRobotAdapter
+        from solo12_hardware.pybullet_robot_adapter import PyBulletRobotAdapter
 
         # The simulated drivers keep wall time whatever this loop's rate does, as real ones do.
         return PyBulletRobotAdapter(config, lock_to_wall_clock=True)

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 from solo12_description import constants as C
 
-from solo12_pd_bridge.hardware_config import HardwareConfig
-from solo12_pd_bridge.hardware_loop import AdapterError, BaseGroundTruth, MotorJointMap, RobotReading
+from solo12_hardware.hardware_config import HardwareConfig
+from solo12_hardware.hardware_loop import AdapterError, BaseGroundTruth, MotorJointMap, RobotReading
 
 _NET = Path("/sys/class/net")
 _ETH_P_ALL = 0x0003

@@ -1,7 +1,7 @@
 # SOLO12 hardware driver (hardware_node) configuration: a standard SOLO12 on an
 # ODRI master board, wired to the control PC over Ethernet.
 #
-# Loaded strictly by solo12_pd_bridge.hardware_config: unknown or missing keys
+# Loaded strictly by solo12_hardware.hardware_config: unknown or missing keys
 # fail with a one-line reason. Joint-order lists follow
 # FL_HAA, FL_HFE, FL_KFE, FR_..., HL_..., HR_... (solo12_description.constants).
 # The mapping keys mean what they mean in odri_control_interface's robot YAML,

@@ -8,6 +8,7 @@ and batches (shape (N, 12)) alike; gains may be scalars or per joint.
 """
 
 import numpy as np
+
 from solo12_description import constants as C
 
 

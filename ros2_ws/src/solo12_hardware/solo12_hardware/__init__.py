@@ -1,0 +1,1 @@
+"""SOLO12 hardware driver: hardware_node, its loop and config, the ODRI adapter and the PyBullet one."""
