@@ -23,7 +23,7 @@ TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policie
 SIM_POLICY_ARG := $(if $(filter command line,$(origin POLICY)),--policy $(POLICY))
 SIM ?= mujoco
 
-.PHONY: setup demo sim teleop drive-check test lint train bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
+.PHONY: setup demo sim teleop drive-check test lint train train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
 	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(SOURCE_PTH_STAMP) $(WS_STAMP)
@@ -66,11 +66,15 @@ lint: setup
 train: setup
 	$(PY) -m training.train --task $(TASK) $(ARGS)
 
+# Writes the learned terrain classifier's shipped weights (solo12_terrain_classifier/weights/) unless ARGS="--out PATH".
+train-classifier: setup
+	$(PY) -m training.train_classifier $(ARGS)
+
 eval-mujoco: setup
-	$(PY) -m training.eval_mujoco --policy $(POLICY) $(ARGS)
+	$(PY) -m evaluation.eval_mujoco --policy $(POLICY) $(ARGS)
 
 eval-terrain: setup
-	$(PY) -m training.eval_terrain --policy $(TERRAIN_POLICY) $(ARGS)
+	$(PY) -m evaluation.eval_terrain --policy $(TERRAIN_POLICY) $(ARGS)
 
 eval-classifier: setup
 	$(PY) -m solo12_terrain_classifier.evaluate $(ARGS)

@@ -98,7 +98,7 @@ def test_numpy_inference_matches_the_hand_computed_network(tmp_path):
 
 def test_numpy_inference_equals_the_torch_network():
     torch = pytest.importorskip("torch")
-    from solo12_terrain_classifier.train_classifier import build_network, to_classifier, to_torch_input
+    from training.train_classifier import build_network, to_classifier, to_torch_input
 
     torch.manual_seed(3)
     network = build_network()
@@ -146,7 +146,7 @@ def test_weights_file_errors(tmp_path):
 
 
 def test_shipped_weights_are_small_and_load():
-    assert DEFAULT_WEIGHTS_PATH.is_file(), "run python -m solo12_terrain_classifier.train_classifier"
+    assert DEFAULT_WEIGHTS_PATH.is_file(), "run make train-classifier"
     assert DEFAULT_WEIGHTS_PATH.stat().st_size < 1024 * 1024
     learned = make_classifier("learned")
     assert learned.kind == "learned"

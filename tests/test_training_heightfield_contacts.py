@@ -11,7 +11,7 @@ from solo12_description import mujoco_model
 from solo12_terrain_classifier import engines
 from solo12_terrain_classifier.heightfield import HeightField
 
-from training.eval_mujoco import evaluate
+from evaluation.eval_mujoco import evaluate
 
 
 def _level_field(n: int = 41, cell_m: float = 0.05) -> HeightField:

@@ -33,7 +33,7 @@ from solo12_terrain_classifier.classes import (
 from solo12_terrain_classifier.classifier import TerrainClassifier, make_classifier
 from solo12_terrain_classifier.dataset import TABLE_III_HEIGHT_NOISE_M, add_height_noise, draw_dataset
 
-DEFAULT_SEED = 9000  # train_classifier.py draws from 1000 + seed and 2000 + seed
+DEFAULT_SEED = 9000  # training/train_classifier.py draws from 1000 + seed and 2000 + seed
 BAR = 0.95
 TIMING_BATCH = 1024
 N_ROWS = 10  # difficulty rows of the training matrix

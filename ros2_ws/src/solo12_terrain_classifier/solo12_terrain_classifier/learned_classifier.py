@@ -7,7 +7,7 @@ only after averaging many cells along the structure's own extent (a riser's leng
 look; a dense layer on raw cells (the earlier MLP: 0.51 min recall on noisy maps)
 cannot average an edge that may sit anywhere at any yaw.
 
-Input (`map_channels`, shared with train_classifier.py): one channel per (kind, clip,
+Input (`map_channels`, shared with training/train_classifier.py): one channel per (kind, clip,
 scale) triple, clipped to +-clip_m and divided by scale_m. Kind `relative`: heights
 relative to the ground under the base (the class must not depend on absolute z);
 with +-1 m / 0.25 m it keeps trench walls and bridge drops. Kind `plane_residual`:
@@ -38,7 +38,7 @@ import numpy as np
 from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
-from solo12_terrain_classifier.classifier import check_height_maps
+from solo12_terrain_classifier.height_map_check import check_height_maps
 
 WEIGHTS_FORMAT = "solo12_terrain_cnn/1"
 DEFAULT_WEIGHTS_PATH = Path(__file__).resolve().parent / "weights" / "terrain_cnn.npz"
@@ -177,7 +177,7 @@ class LearnedClassifier:
         if not path.is_file():
             raise FileNotFoundError(
                 f"learned terrain classifier weights not found at {path}; "
-                "train them with `python -m solo12_terrain_classifier.train_classifier`"
+                "train them with `make train-classifier` (python -m training.train_classifier)"
             )
         try:
             with np.load(path, allow_pickle=False) as data:

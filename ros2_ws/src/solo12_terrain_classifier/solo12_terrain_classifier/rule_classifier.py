@@ -30,7 +30,7 @@ import numpy as np
 from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.classes import BRIDGE, FLAT, ROUGH, SLOPE, STAIRS, TRENCH
-from solo12_terrain_classifier.classifier import check_height_maps
+from solo12_terrain_classifier.height_map_check import check_height_maps
 
 GRID_STEP_M = float(HEIGHT_MAP_X_M[1] - HEIGHT_MAP_X_M[0])  # 0.05 m
 

@@ -20,9 +20,9 @@ import numpy as np
 import torch
 from solo12_policy.bundle import load_bundle
 
+from evaluation.eval_mujoco import evaluation_config
 from training.commands import CommandRanges
 from training.env import Solo12Env
-from training.eval_mujoco import evaluation_config
 from training.tasks import get_task
 from training.terrain_curriculum import MatrixTerrain
 from training.terrain_diagnostics import TypeTally

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from training import eval_terrain
+from evaluation import eval_terrain
 from training.terrain_curriculum import MatrixTerrain
 
 ROUGH_BUNDLE = str(Path(__file__).resolve().parents[1] / "policies" / "solo12_rough")

@@ -1,6 +1,6 @@
 """Train the learned terrain classifier (a small CNN) and write its weights (a no-pickle .npz).
 
-    python -m solo12_terrain_classifier.train_classifier [--maps-per-class N] [--epochs E]
+    python -m training.train_classifier [--maps-per-class N] [--epochs E]
         [--seed S] [--out PATH]
 
 Data: class-balanced height maps drawn from the generator (dataset.py), seeded;
@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_SIZE
-
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 from solo12_terrain_classifier.dataset import TABLE_III_HEIGHT_NOISE_M, add_height_noise, draw_dataset
 from solo12_terrain_classifier.learned_classifier import (
