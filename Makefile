@@ -60,8 +60,9 @@ drive-check: setup
 test: setup
 	$(ROS_RUN) $(PY) -m pytest tests $(ARGS)
 
+# ruff, then the import rules (pyproject.toml [tool.importlinter]: the packages' floors, no cycles).
 lint: setup
-	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/lint-imports
 
 train: setup
 	$(PY) -m training.train --task $(TASK) $(ARGS)
