@@ -47,7 +47,8 @@ class EnvConfig:
     seed: int = 1
 
 
-# Paper PPO (FACTS.md): actor and critic [512, 256, 128], 5 epochs x 4 minibatches.
+# Paper PPO (the paper's code, sandorfelber/legged_gym legged_gym/envs/solo12/solo12_config.py):
+# actor and critic [512, 256, 128] ELU, 5 epochs x 4 minibatches, lr 5e-4 adaptive (KL 0.01).
 PPO_PAPER = {
     "num_steps_per_env": 24,
     "save_interval": 50,

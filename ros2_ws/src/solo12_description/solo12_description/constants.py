@@ -4,8 +4,8 @@ Joint order is FL, FR, HL, HR, each HAA (hip abduction/adduction), HFE (hip
 flexion/extension), KFE (knee flexion/extension): the order of the
 example-robot-data URDF, the MuJoCo model, PyBullet, the policy's actions and
 the ODRI motor mapping after remapping. Figures come from the paper's own code
-(sandorfelber/legged_gym, quadruped-rl) and the ODRI SOLO12 demo configs; see
-shared/reference/FACTS.md.
+(sandorfelber/legged_gym: legged_gym/envs/solo12/solo12_config.py; sandorfelber/quadruped-rl:
+Params.py, config_solo12.yaml) and the ODRI SOLO12 demo configs; each is named where it is set.
 """
 
 import numpy as np

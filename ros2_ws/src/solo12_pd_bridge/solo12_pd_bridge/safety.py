@@ -93,7 +93,8 @@ class SafetyConfig:
     target_rate_limit_rad_s: float = C.MAX_JOINT_VELOCITY_RAD_S  # faster-moving targets: implausible
     target_rate_window_s: float = 0.02  # the rate is taken over at least this time (two policy periods)
     target_saturation_timeout_s: float = 0.5  # a target beyond its joint limit this long -> damping
-    step_period_s: float = 0.005  # how often step() is meant to run (the bridge's 200 Hz timer)
+    # How often step() is meant to run: pd_bridge_node sets 1 / rate_hz (100 Hz by default).
+    step_period_s: float = 0.005
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():

@@ -9,8 +9,9 @@ TERRAIN_CLASSES = ("flat", "slope", "rough", "stairs", "trench", "bridge")
 CLASS_ID = {name: i for i, name in enumerate(TERRAIN_CLASSES)}
 FLAT, SLOPE, ROUGH, STAIRS, TRENCH, BRIDGE = range(len(TERRAIN_CLASSES))
 
-# Terrain types of the training matrix's columns (paper code's proportions,
-# shared/reference/FACTS.md); `flat` appears in evaluation courses.
+# Terrain types of the training matrix's columns, with the paper code's proportions
+# (sandorfelber/legged_gym, legged_gym/envs/solo12/solo12_config.py; gaps there at 0 are left
+# out); `flat` appears in evaluation courses.
 TERRAIN_TYPES = (
     "flat",
     "smooth_slope",

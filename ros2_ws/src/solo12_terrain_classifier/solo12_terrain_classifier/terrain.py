@@ -1,7 +1,7 @@
 """The training terrain matrix: 10 rows of rising difficulty x 20 columns of terrain types.
 
-Layout and scaling follow the paper's code (sandorfelber/legged_gym, derived
-from legged_gym/isaacgym terrain_utils; shared/reference/FACTS.md): 8 m square
+Layout and scaling follow the paper's code (sandorfelber/legged_gym,
+legged_gym/utils/terrain.py, derived from isaacgym terrain_utils): 8 m square
 tiles on a 0.05 m grid, row i has difficulty i / rows, column j gets the type
 whose cumulative proportion first exceeds j / cols + 0.001, and every tile
 keeps level ground at its centre where robots spawn.
