@@ -10,11 +10,12 @@ Heights are scaled down for SOLO12 (legs ~0.16 + 0.16 m, standing base height
 0.215 m) the way the paper's fork does it (steps_height_scale = 0.5):
 - stairs: step height 0.5 * (0.05 + 0.18 d): 0.025 m on row 0, 0.106 m on
   row 9 (half the standing base height: near impossible for SOLO12);
-- discrete obstacles: 0.5 * (0.05 + 0.2 d): 0.025 m to 0.115 m, on
-  rectangles 0.1-1.0 m: from a brick the size of a foot placement to two SOLO12 body
-  lengths (upstream's 1-2 m are sized for ANYmal). With rectangles of 0.4 m and more the
-  adaptive policy never stepped onto the Table IV course's 0.1-0.4 m boxes (0 of 10 at 1950
-  iterations); 800 iterations on these did not teach it either (0 of 10 at 2750);
+- discrete obstacles: 0.5 * (0.05 + 0.2 d): 0.025 m to 0.115 m, 120 rectangles of
+  0.1-0.6 m per tile: from a brick the size of a foot placement to 1.5 SOLO12 body lengths
+  (upstream's 20 of 1-2 m are sized for ANYmal), half of them raised: ~0.9 raised boxes per
+  m^2, near the Table IV course's 1.5 per m^2 of 0.1-0.4 m (60 of 0.1-1.0 m gave 0.5). With 60
+  rectangles of 0.4-1.0 m the adaptive policy never stepped onto the course's boxes (0 of 10
+  at 1950 iterations); 0.1-1.0 m did not teach it either (0 of 10 at 2750);
 - slopes: 0.75 d rise per run, as the paper's code (an angle, so not scaled): 0 to 0.675 on
   row 9 (34 degrees); the Table IV incline (0.15) is row 2;
 - rough slope noise: +-(0.01 + 0.04 d) m on a 0.2 m grid (upstream +-0.05 m
@@ -69,8 +70,8 @@ STONES_PLATFORM_SIZE_M = 4.0
 SPAWN_SIZE_M = 1.0  # 1 x 1 m spawn area at each tile centre (paper)
 ROUGH_GRID_M = 0.2
 ROUGH_STEP_M = 0.005
-OBSTACLE_COUNT = 60
-OBSTACLE_SIZE_RANGE_M = (0.1, 1.0)  # see the module docstring
+OBSTACLE_COUNT = 120  # see the module docstring
+OBSTACLE_SIZE_RANGE_M = (0.1, 0.6)
 STONE_PIT_DEPTH_M = 1.0
 RADIAL_INNER_M = 1.28  # 0.16 x 8 m tile
 RADIAL_OUTER_M = 3.68  # 0.46 x 8 m tile
