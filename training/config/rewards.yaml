@@ -1,8 +1,9 @@
-# Reward scales of the adaptive rewards (paper code: sandorfelber/legged_gym solo12_config.py;
-# shared/reference/FACTS.md). total = sum(scale * term * dt). `reward_*` terms take scales >= 0,
-# `cost_*` terms scales <= 0 (checked when loaded). `default` must name every term in
-# training/reward_terms.py; the per-class tables list only what differs from `default` and are
-# chosen per env, per step, by the terrain classifier's class for that env's height map.
+# Reward scales of the adaptive rewards (paper code: sandorfelber/legged_gym,
+# legged_gym/envs/solo12/solo12_config.py, rewards.scales). total = sum(scale * term * dt).
+# `reward_*` terms take scales >= 0, `cost_*` terms scales <= 0 (checked when loaded).
+# `default` must name every term in training/reward_terms.py; the per-class tables list only what
+# differs from `default` and are chosen per env, per step, by the terrain classifier's class for
+# that env's height map.
 default:
   reward_tracking_lin_vel: 10.0
   reward_tracking_ang_vel: 6.0
