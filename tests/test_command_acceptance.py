@@ -72,6 +72,7 @@ def test_the_issue_s_kp_1e6_and_tau_ff_1e3_are_refused_with_their_kind_and_reaso
     assert acceptance.last_rejection == "tau_ff 1e+03 N m on FL_HAA outside [-1.9, 1.9]"
     assert acceptance.rejected == 2
     assert acceptance.rejected_by_kind == {
+        "source": 0,
         "malformed": 0,
         "q_ref": 0,
         "dq_ref": 0,

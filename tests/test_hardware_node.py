@@ -89,7 +89,8 @@ def test_pybullet_adapter_topics_commands_and_command_timeout(domain_id, probe, 
     sending = {"on": False}
     node.create_timer(0.01, lambda: sending["on"] and command_pub.publish(codec.encode(hold)))
 
-    params = {"adapter": "pybullet", "config": config}
+    # The probe stands in for the bridge (command_source: only its node's commands are executed).
+    params = {"adapter": "pybullet", "config": config, "command_publisher": "test_probe"}
     with NodeProcess("solo12_hardware", "hardware_node", domain_id, params=params) as proc:
         assert probe.spin_until(lambda: got["odom"] and got["imu"] and got["state"], 30.0), proc.output()
         assert got["state"][-1] == "passive"  # calibrated, no command yet

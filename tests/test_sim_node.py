@@ -22,6 +22,11 @@ pytestmark = pytest.mark.ros
 
 STAND = JointCommand.position(C.NOMINAL_JOINT_POS, C.STANDUP_KP_NM_PER_RAD, C.STANDUP_KD_NM_S_PER_RAD)
 FLAT_START_XY = (2.0, 0.0)  # courses/flat.yaml start_pose
+# The probe stands in for the bridge: sim_node executes only its node's joint_commands
+# (command_source; tests/test_command_source.py refuses a foreign one).
+AS_BRIDGE = {"command_publisher": "test_probe"}
+# The bounds alone, with several hostile publishers in one node: the source check off ('' in YAML).
+ANY_PUBLISHER = {"command_publisher": "''"}
 
 
 class SimListener:
@@ -119,7 +124,7 @@ def test_publishes_named_joint_states_imu_and_odom_in_the_right_frames(domain_id
 
 def test_applies_commands_ignores_bad_ones_and_resets(domain_id, probe):
     sim_topics = SimListener(probe)
-    with NodeProcess("solo12_sim", "sim_node", domain_id) as sim:
+    with NodeProcess("solo12_sim", "sim_node", domain_id, params=AS_BRIDGE) as sim:
         assert sim_topics.wait_all(), sim.output()
         probe.spin_for(1.0)  # passive: lying, far from the nominal pose
         assert sim_topics.base_z() < 0.1
@@ -155,7 +160,7 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
     sim_topics = SimListener(probe)
     # One publisher per attack: a depth-1 writer's next sample can replace one not yet delivered.
     hostile_pubs = [probe.node.create_publisher(JointTrajectory, "joint_commands", 1) for _ in range(2)]
-    with NodeProcess("solo12_sim", "sim_node", domain_id) as sim:
+    with NodeProcess("solo12_sim", "sim_node", domain_id, params=ANY_PUBLISHER) as sim:
         assert sim_topics.wait_all(), sim.output()
         assert sim.wait_for_output("command timeout 250 ms", 5.0), sim.output()
         bridge = sim_topics.keep_sending(encode(STAND))

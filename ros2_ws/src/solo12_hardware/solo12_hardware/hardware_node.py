@@ -15,7 +15,10 @@ and publishes diagnostics at 1 Hz and hardware/state when it changes. If the
 loop thread fails, the robot is put in safety mode and the node exits with 1.
 joint_commands go through command_acceptance, the module sim_node uses too: a
 malformed one, or one outside the robot's bounds, is refused and counted by
-kind (diagnostics `commands_rejected_*`), never sent to the drivers.
+kind (diagnostics `commands_rejected_*`), never sent to the drivers. So is one received
+while the graph lists any publisher on joint_commands other than the one node
+`command_publisher` (pd_bridge; '' accepts any): solo12_pd_bridge.command_source says what
+that does and does not protect against.
 
 With adapter=pybullet the simulated drivers follow the wall clock, not the
 loop's cycle count (pybullet_robot_adapter), as real drivers do; diagnostics
@@ -36,6 +39,7 @@ from solo12_node_kit.params import ParameterError, declare_param
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
 from solo12_node_kit.realtime import set_thread_fifo
+from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -90,6 +94,14 @@ class HardwareNode(Node):
             DEFAULT_REALTIME_PRIORITY,
             "SCHED_FIFO priority of the 1 kHz loop thread (the ROS thread one below); 0: normal scheduling",
         )
+        publisher = declare_param(
+            self,
+            "command_publisher",
+            "pd_bridge",
+            "the only node whose joint_commands are executed (relative: in this node's namespace); "
+            "'' accepts any publisher",
+        )
+        self._source = CommandSource(resolve_node_name(publisher, self.get_namespace()))
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
         self._cycles: RateLoop | None = None  # the thread that steps self.loop
@@ -263,7 +275,8 @@ class HardwareNode(Node):
 
     def _on_command(self, msg: JointTrajectory) -> None:
         acceptance = self.loop.acceptance
-        command = acceptance.accept(msg)  # decoded and inside the bounds, or None (counted)
+        refusal = self._source.check(self.get_publishers_info_by_topic("joint_commands"))
+        command = acceptance.accept(msg, refusal)  # from the bridge, decoded, in bounds; or None (counted)
         if command is None:
             self.get_logger().warning(
                 f"joint_commands rejected ({acceptance.rejected} so far): {acceptance.last_rejection}",
@@ -296,6 +309,7 @@ class HardwareNode(Node):
         values = {
             "state": loop.state.value,
             "safety_reason": loop.safety_reason,
+            "command_publisher": self._source.expected_node,
             "torque_off_reason": loop.torque_off_reason,
             "loop_hz": f"{1e3 / period.mean:.1f}" if period.count else "0.0",
             "period_err_p99_ms": f"{period_error.p99:.3f}",

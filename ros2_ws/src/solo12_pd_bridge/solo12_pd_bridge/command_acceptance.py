@@ -26,6 +26,8 @@ rejected command is counted by kind (malformed, or the field out of bounds), its
 and not executed: the actuator keeps the last accepted one, and if only rejected ones arrive
 the CommandWatchdog below ages that out into damping within command_timeout_s, naming the
 last rejection. So a rejection ends in the same safe state as a dead bridge.
+`accept(msg, source_refusal)` also refuses (kind "source") a command whose sender the actuator's
+graph check refused (command_source: only the bridge's node may publish joint_commands).
 
 CommandWatchdog: the one command timeout rule of both actuators. It holds the latest accepted
 command; `poll(now_s)` once per actuator cycle says what to execute:
@@ -54,7 +56,8 @@ from solo12_pd_bridge.joint_command_codec import CommandError, JointCommand, dec
 
 # The bridge's stiffest gains times this is what the actuator accepts (see the module docstring).
 GAIN_HEADROOM = 2.0
-KINDS = ("malformed", "q_ref", "dq_ref", "kp", "kd", "tau_ff")  # rejection counters, by cause
+# Rejection counters, by cause; "source": not from the one allowed publisher (command_source).
+KINDS = ("source", "malformed", "q_ref", "dq_ref", "kp", "kd", "tau_ff")
 # A gap between two polls above this (20 cycles at 1 kHz) is a stall of the loop itself.
 LOOP_STALL_S = 0.02
 
@@ -125,8 +128,12 @@ class CommandAcceptance:
         self.last_rejection = ""
         self._rejected_since_accept = ""  # explains a command timeout that follows
 
-    def accept(self, msg) -> JointCommand | None:
-        """The command a JointTrajectory carries if it may be executed, else None (counted)."""
+    def accept(self, msg, source_refusal: str = "") -> JointCommand | None:
+        """The command a JointTrajectory carries if it may be executed, else None (counted).
+        `source_refusal`: why its sender may not drive the motors (command_source), '' if it may."""
+        if source_refusal:
+            self._reject([("source", source_refusal)])
+            return None
         try:
             command = decode(msg)
         except CommandError as error:

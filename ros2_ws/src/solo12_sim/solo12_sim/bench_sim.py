@@ -70,6 +70,7 @@ def main() -> None:
             "course": args.course,
             "joint_state_rate_hz": args.joint_state_rate,
             "odom_rate_hz": args.odom_rate,
+            "command_publisher": "bench_sim",  # this probe stands in for the bridge (command_source)
         }
         with NodeProcess("solo12_sim", "sim_node", domain_id, params=params) as sim:
             if not probe.spin_until(lambda: received["joint_states"] > 0, 60.0):

@@ -13,6 +13,9 @@ module hardware_node uses: a malformed one, or one outside the robot's bounds (q
 the joint limits, |dq_ref| above 80 rad/s, kp above 10, kd above 0.6, |tau_ff| above the
 torque limit), is refused, counted by kind on diagnostics and logged (throttled), and the
 last accepted one stays. Until a first accepted command arrives the joints are passive.
+A command is also refused (kind `source`) unless the graph lists exactly one publisher on
+joint_commands and it is the node `command_publisher` (pd_bridge; '' accepts any):
+solo12_pd_bridge.command_source, which says what that does and does not protect against.
 The same module's command watchdog, the hardware's rule: when accepted commands stop for
 command_timeout_s while the last one applies torque, the joints latch damping (log line,
 diagnostics `actuator` = damping and its reason), so a dead or silenced bridge ends in
@@ -47,6 +50,7 @@ from solo12_pd_bridge.command_acceptance import (
     CommandBounds,
     CommandWatchdog,
 )
+from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -80,6 +84,12 @@ class SimNode(Node):
             "no accepted joint_commands for this long (s, wall clock) while the last applies torque: "
             "damping, latched until sim/reset",
         )
+        command_publisher = self._param(
+            "command_publisher",
+            "pd_bridge",
+            "the only node whose joint_commands are executed (relative: in this node's namespace); "
+            "'' accepts any publisher",
+        )
         if not self._rtf >= 0.0:
             raise ValueError(f"real_time_factor must be >= 0, got {self._rtf}")
         if not timeout_s > 0.0:
@@ -94,6 +104,7 @@ class SimNode(Node):
         chunk_wall_s = min(self._js_every, self._odom_every) * PHYSICS_DT_S / (self._rtf or 1.0)
         self._watchdog = CommandWatchdog(timeout_s, stall_s=max(LOOP_STALL_S, 5.0 * chunk_wall_s))
         self._damping_reason = ""  # why the watchdog latched damping, once reported
+        self._source = CommandSource(resolve_node_name(command_publisher, self.get_namespace()))
 
         self._js_pub = self.create_publisher(JointState, "joint_states", topic_qos("joint_states"))
         self._imu_pub = self.create_publisher(Imu, "imu", topic_qos("imu"))
@@ -223,7 +234,8 @@ class SimNode(Node):
 
     def _on_command(self, msg: JointTrajectory) -> None:
         self._commands_received += 1
-        command = self._acceptance.accept(msg)
+        refusal = self._source.check(self.get_publishers_info_by_topic("joint_commands"))
+        command = self._acceptance.accept(msg, refusal)
         if command is not None:
             self._watchdog.put(command, time.monotonic())  # the physics thread polls it per chunk
             return
@@ -270,6 +282,7 @@ class SimNode(Node):
             "actuator": "damping" if self._watchdog.tripped else "passive" if watchdog_passive else "active",
             "damping_reason": self._damping_reason,
             "command_timeout_s": f"{self._watchdog.timeout_s:g}",
+            "command_publisher": self._source.expected_node,
             "command_age_max_ms": f"{1e3 * self._watchdog.take_max_age_s():.1f}",
             "command_loop_stalls": str(self._watchdog.loop_stalls),
             "passive": str(self._world.command is None),
