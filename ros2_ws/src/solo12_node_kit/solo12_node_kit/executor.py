@@ -64,8 +64,16 @@ class StopRequest(StopSignals):
         return super().install()
 
 
-def spin_until_shutdown(node: Node, stop: StopRequest | None = None) -> None:
-    """Spin `node` until a stop signal or its context's shutdown; then destroy it and shut rclpy down."""
+def spin_until_shutdown(
+    node: NodeT, stop: StopRequest | None = None, on_stop: Callable[[NodeT], None] | None = None
+) -> None:
+    """Spin `node` until a stop signal or its context's shutdown; then destroy it and shut rclpy down.
+
+    on_stop(node): the node's last word once the loop ended (a stop signal, or an error), before
+    it is destroyed, with no callback running any more and the context still up (publishing
+    works): the bridge's damping. Called only while the context is alive; what it raises is
+    logged, not raised.
+    """
     if stop is None:
         stop = StopRequest()
         if threading.current_thread() is threading.main_thread():
@@ -82,6 +90,11 @@ def spin_until_shutdown(node: Node, stop: StopRequest | None = None) -> None:
             raise
     finally:
         executor.shutdown()
+        if on_stop is not None and node.context.ok():
+            try:
+                on_stop(node)
+            except Exception as error:  # a stop must still end in destroy and shutdown
+                print(f"{node.get_name()}: on_stop failed: {error}", file=sys.stderr, flush=True)
         node.destroy_node()
         rclpy.try_shutdown(context=node.context)
 
@@ -104,13 +117,15 @@ def run_node(
     args: list[str] | None = None,
     startup_exit_code: int = 1,
     failed: Callable[[NodeT], bool] | None = None,
+    on_stop: Callable[[NodeT], None] | None = None,
 ) -> None:
     """A node's main(): init rclpy, build the node, spin it, exit with what happened.
 
     Exit 0 on Ctrl-C or SIGTERM, also during start-up; `startup_exit_code` with the one-line
     reason when make_node raises one of startup_errors; USAGE_EXIT_CODE (2) with the one line for
     a ParameterError or arguments rcl refuses; 1 when `failed(node)` says the node latched a
-    fault while running. Anything else make_node raises is a bug and keeps its traceback.
+    fault while running (on_stop: see spin_until_shutdown). Anything else make_node raises is a
+    bug and keeps its traceback.
     """
     # Own handlers before anything else: a signal while rclpy starts or the constructor runs
     # aborts it (KeyboardInterrupt), and from then on only sets the flag the spin loop polls.
@@ -136,7 +151,7 @@ def run_node(
             rclpy.try_shutdown()
             sys.exit(USAGE_EXIT_CODE if isinstance(error, ParameterError) else startup_exit_code)
         return
-    spin_until_shutdown(node, stop)
+    spin_until_shutdown(node, stop, on_stop)
     if failed is not None and failed(node):
         sys.exit(1)
 

@@ -75,6 +75,21 @@ class JointCommand:
     def is_passive(self) -> bool:
         return not (np.any(self.kp) or np.any(self.kd) or np.any(self.tau_ff))
 
+    def is_damping(self) -> bool:
+        """The bridge's damping mode: kp 0, kd > 0 on every joint, no feed-forward, dq_ref 0."""
+        no_drive = not (np.any(self.kp) or np.any(self.tau_ff) or np.any(self.dq_ref))
+        return bool(no_drive and np.all(self.kd > 0.0))
+
+    def describe(self) -> str:
+        """One line: 'damping (kp 0, kd 0.1)', 'passive' or 'position (kp 3, kd 0.2)' (max per field)."""
+        if self.is_passive():
+            return "passive"
+        gains = f"kp {float(np.max(self.kp)):g}, kd {float(np.max(self.kd)):g}"
+        if self.is_damping():
+            return f"damping ({gains})"
+        tau = f", tau_ff {float(np.max(np.abs(self.tau_ff))):g}" if np.any(self.tau_ff) else ""
+        return f"position ({gains}{tau})"
+
 
 def encode(command: JointCommand, stamp=None, frame_id: str = "") -> JointTrajectory:
     """The JointTrajectory for a command; `stamp` is a builtin_interfaces/Time (or None)."""

@@ -6,10 +6,17 @@ serves pd_bridge/{stand_up, walk, damp, passive} (std_srvs/Trigger); publishes j
 (JointTrajectory through joint_command_codec) from a rate_hz timer and at once on each new
 target while walking, pd_bridge/state (transient local, on change) and diagnostics at 1 Hz.
 Every rejected message is logged with its reason (throttled per reason), every transition too.
+
+Shutdown (SIGINT/SIGTERM, through solo12_node_kit's run_node on_stop): whatever the state, the
+bridge goes to damping (reason `shutdown`), publishes that state and then damping
+commands at rate_hz for shutdown_damping_s (0.1 s: 10 commands) before it exits, so the last
+command the actuator receives from it is damping (kp 0, kd safety_kd) and the actuator's
+command watchdog then latches damping once they stop. A SIGKILL leaves only that watchdog.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -54,6 +61,12 @@ class PdBridgeNode(Node):
                 for field, description in SAFETY_PARAMETERS.items()
             },
         )
+        self._shutdown_damping_s = self._param(
+            "shutdown_damping_s", 0.1, "on SIGINT/SIGTERM: damping commands this long before exiting (s)"
+        )
+        if not (math.isfinite(self._shutdown_damping_s) and 0.0 <= self._shutdown_damping_s <= 2.0):
+            raise ValueError(f"shutdown_damping_s must be in [0, 2] s, got {self._shutdown_damping_s}")
+        self._rate_hz = rate_hz
         self._auto_stand_up = self._param("auto_stand_up", False, "stand up once joint states and imu arrive")
         self._auto_walk = self._param("auto_walk", False, "walk whenever standing and fresh targets arrive")
         self._safety = SafetyStateMachine(config, on_transition=self._on_transition)
@@ -157,6 +170,21 @@ class PdBridgeNode(Node):
         self._command_pub.publish(encode(command, stamp=self.get_clock().now().to_msg()))
         self._counts["joint_commands"] += 1
 
+    def damp_before_exit(self) -> int:
+        """The shutdown's damping (module docstring); returns the damping commands published."""
+        now_s = time.monotonic()
+        self._safety.shutdown(now_s)
+        period_s = 1.0 / self._rate_hz
+        count = max(1, math.ceil(self._shutdown_damping_s * self._rate_hz - 1e-9))
+        for i in range(count):
+            self._publish_command(self._safety.step(time.monotonic()))
+            if i + 1 < count:
+                time.sleep(period_s)
+        self.get_logger().info(
+            f"shutdown: {count} damping commands in {1e3 * (time.monotonic() - now_s):.0f} ms, exiting"
+        )
+        return count
+
     def _publish_diagnostics(self) -> None:
         now_s = time.monotonic()
         elapsed_s = max(1e-9, now_s - self._counts_since_s)
@@ -178,7 +206,14 @@ class PdBridgeNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    run_node("pd_bridge", PdBridgeNode, (ValueError,), args=args, startup_exit_code=2)
+    run_node(
+        "pd_bridge",
+        PdBridgeNode,
+        (ValueError,),
+        args=args,
+        startup_exit_code=2,
+        on_stop=lambda node: node.damp_before_exit(),
+    )
 
 
 if __name__ == "__main__":

@@ -273,6 +273,12 @@ class SafetyStateMachine:
             return True, "standing -> walking"
         raise ValueError(f"unknown request {name!r}; expected one of {REQUESTS}")
 
+    def shutdown(self, now_s: float, reason: str = "shutdown") -> None:
+        """The bridge is stopping: damping from any state (already damping: nothing changes).
+        Not latched by a fault, so `last_fault` stays what it was."""
+        if self._state is not State.DAMPING:
+            self._enter(State.DAMPING, now_s, reason)
+
     # ----- the periodic step
 
     def step(self, now_s: float) -> JointCommand:

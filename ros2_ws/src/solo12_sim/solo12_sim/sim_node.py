@@ -51,6 +51,7 @@ from solo12_pd_bridge.command_acceptance import (
     CommandWatchdog,
 )
 from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
+from solo12_pd_bridge.joint_command_codec import JointCommand
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -104,6 +105,9 @@ class SimNode(Node):
         chunk_wall_s = min(self._js_every, self._odom_every) * PHYSICS_DT_S / (self._rtf or 1.0)
         self._watchdog = CommandWatchdog(timeout_s, stall_s=max(LOOP_STALL_S, 5.0 * chunk_wall_s))
         self._damping_reason = ""  # why the watchdog latched damping, once reported
+        # The last accepted command and when (monotonic s): logged on the way out, so a shutdown
+        # shows what the bridge's last word was (its damping, pd_bridge_node).
+        self._last_accepted: tuple[float, JointCommand] | None = None
         self._source = CommandSource(resolve_node_name(command_publisher, self.get_namespace()))
 
         self._js_pub = self.create_publisher(JointState, "joint_states", topic_qos("joint_states"))
@@ -237,6 +241,7 @@ class SimNode(Node):
         refusal = self._source.check(self.get_publishers_info_by_topic("joint_commands"))
         command = self._acceptance.accept(msg, refusal)
         if command is not None:
+            self._last_accepted = (time.monotonic(), command)
             self._watchdog.put(command, time.monotonic())  # the physics thread polls it per chunk
             return
         now_s = time.monotonic()
@@ -296,6 +301,13 @@ class SimNode(Node):
         self._diag_pub.publish(array)
 
     def destroy_node(self) -> None:
+        if self._last_accepted is not None:
+            at_s, command = self._last_accepted
+            self.get_logger().info(
+                f"stopping: last accepted joint_commands {command.describe()}, "
+                f"{1e3 * (time.monotonic() - at_s):.0f} ms ago; actuator "
+                f"{'damping' if self._watchdog.tripped else 'active'}"
+            )
         self._running = False
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
