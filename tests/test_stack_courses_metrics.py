@@ -88,8 +88,11 @@ def test_summary_line_hand_computed():
     assert summary.terrain_classes == ("flat",)
     assert summary.line() == (
         f"distance_m=1.50 falls=0 vx_err_mps={summary.vx_err_mps:.3f} yaw_err_radps=0.000 "
-        "loop_hz=99.8 terrain_classes=flat ignored_samples=0 unknown_terrain=0"
+        "loop_hz=99.8 terrain_classes=flat ignored_samples=0 unknown_terrain=0 lost_nodes=none"
     )
+    labels = ["classifier_node (rc=-9)", "policy_node (rc=1)", "x" * 5000]
+    lost = summarise(_walk_record(0.3), 99.8, labels).line()
+    assert lost.endswith(" lost_nodes=classifier_node"), lost
 
 
 def test_spoofed_topics_do_not_reach_the_summary_line():

@@ -15,7 +15,14 @@ line, ends every node (SIGINT, SIGKILL after 5 s) at the end or on Ctrl-C or SIG
 prints the summary (run_metrics) as its last line:
 
     distance_m=... falls=... vx_err_mps=... yaw_err_radps=... loop_hz=... terrain_classes=...
-    ignored_samples=... unknown_terrain=...
+    ignored_samples=... unknown_terrain=... lost_nodes=...
+
+Supervision (sim_stack says which nodes are essential): a non-essential node that exits
+(heightmap_node, classifier_node) is reported in one line and in the summary's lost_nodes,
+and the course goes on; an essential one (sim_node, policy_node, pd_bridge_node) ends in
+damping (the bridge is asked to damp; a dead bridge leaves it to the actuator's command
+watchdog), then the stack stops with the reason (exit code 1). Every shutdown stops the
+policy first, then the bridge (which commands damping before it exits), the actuator last.
 
 `--commands external` (`make sim`) drives nothing: the robot stands walking-ready and
 /cmd_vel from any publisher (`make teleop`, `ros2 topic pub`, a planner) drives it;
@@ -305,7 +312,7 @@ def run(args: argparse.Namespace, stop: StopSignals) -> int:
         name = course.name if course is not None else args.commands
         plot = write_tracking_plot(record, out / "tracking.png", title=f"SOLO12 {name} on {args.course}")
         print(f"plot: {plot}", flush=True)
-    print(summarise(record, loop_hz).line(), flush=True)
+    print(summarise(record, loop_hz, session.lost).line(), flush=True)
     return exit_code
 
 

@@ -20,11 +20,15 @@ Definitions (the demo's summary line uses exactly these):
   non-finite or beyond solo12_description.sensor_bounds (a NaN or spoofed odom);
   unknown_terrain: samples whose terrain name is no class (the sample still counts
   for the other figures).
+- lost_nodes: the stack's non-essential nodes (solo12_sim.sim_stack) that exited while
+  the run went on, by executable name joined with '+' (none: 'none'); names of the stack
+  description only, each once.
 The line therefore stays bounded and finite-or-nan whatever the topics carried.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +38,8 @@ from solo12_description.sensor_bounds import (
     POSITION_Z_BOUND_M,
 )
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
+
+from solo12_sim.sim_stack import SIM_STACK
 
 FALL_TILT_RAD = 1.0
 FALL_HEIGHT_M = 0.10
@@ -162,13 +168,15 @@ class RunSummary:
     terrain_classes: tuple[str, ...]
     ignored_samples: int = 0
     unknown_terrain: int = 0
+    lost_nodes: tuple[str, ...] = ()  # non-essential nodes that exited while the stack walked on
 
     def line(self) -> str:
         classes = "+".join(self.terrain_classes) if self.terrain_classes else "none"
+        lost = "+".join(self.lost_nodes) if self.lost_nodes else "none"
         return (
             f"distance_m={self.distance_m:.2f} falls={self.falls} vx_err_mps={self.vx_err_mps:.3f} "
             f"yaw_err_radps={self.yaw_err_radps:.3f} loop_hz={self.loop_hz:.1f} terrain_classes={classes} "
-            f"ignored_samples={self.ignored_samples} unknown_terrain={self.unknown_terrain}"
+            f"ignored_samples={self.ignored_samples} unknown_terrain={self.unknown_terrain} lost_nodes={lost}"
         )
 
 
@@ -210,7 +218,12 @@ def plausible_samples(record: RunRecord) -> np.ndarray:
         )
 
 
-def summarise(record: RunRecord, loop_hz: float) -> RunSummary:
+def summarise(record: RunRecord, loop_hz: float, lost_nodes: Iterable[str] = ()) -> RunSummary:
+    """lost_nodes: labels of exited non-essential nodes ('classifier_node (rc=-9)' or the bare
+    name); only the stack description's non-essential executables are kept, each once."""
+    known = [node.executable for node in SIM_STACK if not node.essential]
+    given = {label.split(" ", 1)[0] for label in lost_nodes}
+    lost = tuple(name for name in known if name in given)
     keep = plausible_samples(record)
     ignored = int(np.count_nonzero(~keep))
     names = [record.terrain[i] for i in np.flatnonzero(keep)]
@@ -220,7 +233,7 @@ def summarise(record: RunRecord, loop_hz: float) -> RunSummary:
         if name in TERRAIN_CLASSES and name not in classes:
             classes.append(name)
     if not np.any(keep):
-        return RunSummary(0.0, 0, float("nan"), float("nan"), loop_hz, (), ignored, unknown)
+        return RunSummary(0.0, 0, float("nan"), float("nan"), loop_hz, (), ignored, unknown, lost)
     t = np.asarray(record.t_s, dtype=np.float64)[keep]
     cmd = np.asarray(record.cmd, dtype=np.float64).reshape(-1, 3)[keep]
     meas = np.asarray(record.meas, dtype=np.float64).reshape(-1, 3)[keep]
@@ -241,4 +254,5 @@ def summarise(record: RunRecord, loop_hz: float) -> RunSummary:
         terrain_classes=tuple(classes),
         ignored_samples=ignored,
         unknown_terrain=unknown,
+        lost_nodes=lost,
     )

@@ -35,6 +35,19 @@ class StackNode:
     # Started by the launch file only (its `description` argument): nothing in a session reads
     # robot_description, and a process less matters on a 2-core machine.
     launch_only: bool = False
+    # Supervision (stack_session): losing an essential node ends in damping and then the stack
+    # stops, with the reason; losing a non-essential one is reported and walking goes on.
+    essential: bool = True
+    # Shutdown order (stack_supervisor.stop_all): lower ranks are stopped (and waited for) first,
+    # so the bridge still commands its damping to a running actuator: STOP_FIRST, STOP_BRIDGE,
+    # STOP_ACTUATOR.
+    stop_rank: int = 0
+
+
+# Stop ranks: the policy and the nodes that only feed it or the operator, then the bridge (it
+# damps before it exits: pd_bridge_node's shutdown_damping_s), then the actuator, last, so it
+# is still there to execute the damping and then latches its own (command watchdog).
+STOP_FIRST, STOP_BRIDGE, STOP_ACTUATOR = 0, 1, 2
 
 
 # name -> (launch default, description). A session passes only the arguments it is given;
@@ -48,9 +61,27 @@ STACK_ARGUMENTS: dict[str, tuple[str, str]] = {
 SIM_STACK: tuple[StackNode, ...] = (
     # Sensors first, then their consumers, the bridge last; sim_node and heightmap_node must
     # build the same course.
-    StackNode("solo12_sim", "sim_node", takes=("course", "gui")),
-    StackNode("solo12_terrain_classifier", "heightmap_node", takes=("course",)),
-    StackNode("solo12_terrain_classifier", "classifier_node"),
+    #
+    # Essential or not, each by what its loss does to a walking robot:
+    # - sim_node (hardware_node on the robot), the actuator: without it nothing executes any
+    #   command, damping included; essential, stopped last.
+    # - heightmap_node: not essential. policy_node's height-map input falls back to flat ground
+    #   under the base when the map is older than height_map_timeout_s (0.1 s; policy_runtime,
+    #   "fallback, not a stop"), warns and says so on /diagnostics; the flat bundle does not
+    #   read heights at all. Walking goes on, blind to the terrain, as a rough-terrain robot
+    #   with a failed depth camera would.
+    # - classifier_node: not essential. /terrain_type is read by no node of the stack (the
+    #   policy's reward-adaptive training used the class; the deployed policy does not), only
+    #   by the operator's status line and summary.
+    # - policy_node: essential. Without targets the bridge's target watchdog damps (the sim's
+    #   0.25 s, the robot's 50 ms), and the session asks for damping as soon as it sees the exit.
+    # - pd_bridge_node: essential. The only node that may drive the motors; when it dies the
+    #   actuator's command watchdog latches damping (command_acceptance.CommandWatchdog).
+    # - description_node (launch only): not essential; robot_description is latched for
+    #   visualisation tools, and no node of the control path reads it.
+    StackNode("solo12_sim", "sim_node", takes=("course", "gui"), stop_rank=STOP_ACTUATOR),
+    StackNode("solo12_terrain_classifier", "heightmap_node", takes=("course",), essential=False),
+    StackNode("solo12_terrain_classifier", "classifier_node", essential=False),
     StackNode(
         "solo12_policy",
         "policy_node",
@@ -69,8 +100,9 @@ SIM_STACK: tuple[StackNode, ...] = (
             "imu_timeout_s": SIM_WATCHDOG_S,
             "target_timeout_s": SIM_WATCHDOG_S,
         },
+        stop_rank=STOP_BRIDGE,
     ),
-    StackNode("solo12_description", "description_node", launch_only=True),
+    StackNode("solo12_description", "description_node", launch_only=True, essential=False),
 )
 
 SESSION_NODES: tuple[StackNode, ...] = tuple(node for node in SIM_STACK if not node.launch_only)

@@ -18,6 +18,7 @@ and the interrupt never lands inside rclpy's message conversion, where it surfac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
@@ -80,11 +81,15 @@ class StackSession:
         self.domain_id = int(self.env["ROS_DOMAIN_ID"])
         specs = stack_nodes(policy_dir, course, node_params, gui=gui)
         if actuator is not None:
-            specs = [actuator if spec.executable == "sim_node" else spec for spec in specs]
+            # The actuator's place in the supervision: essential, stopped last (sim_stack).
+            placed = dataclasses.replace(actuator, essential=True, stop_rank=specs[0].stop_rank)
+            specs = [placed if spec.executable == "sim_node" else spec for spec in specs]
         self.supervisor = StackSupervisor(specs, Path(log_dir), self.env)
         self.client: StackClient | None = None
         self.stop_signals = stop
         self._own_stop: StopSignals | None = None
+        # Non-essential nodes that exited while the stack walked on: 'classifier_node (rc=-9)'.
+        self.lost: list[str] = []
 
     # --- lifecycle -------------------------------------------------------------------------------
     def start(self, timeout_s: float = 90.0) -> None:
@@ -104,13 +109,13 @@ class StackSession:
         }
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            self.check_alive()
+            self.check_alive(strict=True)
             self.client.spin_for(0.1)
             if all(check(self.client) for check in checks.values()):
                 # Let start-up transients (imports, first allocations in every node) pass before
                 # the bridge's 20 ms joint-state watchdog matters.
                 self.client.spin_for(SETTLE_AFTER_START_S)
-                self.check_alive()
+                self.check_alive(strict=True)
                 return
         missing = [name for name, check in checks.items() if not check(self.client)]
         raise StackError(f"stack not up after {timeout_s:.0f} s: nothing on {', '.join(missing)}")
@@ -169,12 +174,55 @@ class StackSession:
         if not ok:
             raise StackError(f"pd_bridge/{service} refused: {message}")
 
-    def check_alive(self) -> None:
-        """Raise StackError naming the first node that exited, with the end of its log."""
+    def check_alive(self, strict: bool = False) -> None:
+        """Supervision: what an exited node means (sim_stack's essential or not).
+
+        A non-essential node that exited is reported once (one line, kept in `lost` for the
+        summary) and walking goes on. An essential one ends in damping first: with the bridge
+        alive it is asked to damp at once (its own target watchdog is the backstop), with the
+        bridge gone the actuator's command watchdog latches damping on its own; then StackError
+        says which node exited, with the end of its log and how the damping was seen. strict
+        (start-up): any exit is a StackError, as a stack that never came up.
+        """
         for label, process in self.supervisor.processes.items():
-            if not process.alive():
-                tail = self.supervisor.last_lines(label, 3).replace("\n", " | ")
-                raise StackError(f"{label} exited with code {process.returncode()}: {tail}")
+            if process.alive() or f"{label} (rc={process.returncode()})" in self.lost:
+                continue
+            tail = self.supervisor.last_lines(label, 3).replace("\n", " | ")
+            what = f"{label} exited with code {process.returncode()}: {tail}"
+            if strict:
+                raise StackError(what)
+            if not process.spec.essential:
+                self.lost.append(f"{label} (rc={process.returncode()})")
+                print(f"lost non-essential {what[:300]}; walking goes on", flush=True)
+                continue
+            raise StackError(f"{what}; {self.damp_after_loss(label)}")
+
+    def damp_after_loss(self, label: str, timeout_s: float = 1.5) -> str:
+        """After essential node `label` exited: make sure the robot ends in damping; says how."""
+        client = self.client
+        if client is None:
+            return "no client to confirm damping"
+        bridge = self.supervisor.processes.get("pd_bridge_node")
+        start = time.monotonic()
+        if bridge is not None and bridge.alive():
+            if client.bridge_state != "damping":
+                ok, message = client.call("damp", timeout_s=timeout_s)
+                if not ok:
+                    return f"damp request failed: {message}"
+            if client.spin_until(lambda: client.bridge_state == "damping", timeout_s):
+                return f"bridge damping {1e3 * (time.monotonic() - start):.0f} ms after the exit was seen"
+            return f"bridge not damping after {timeout_s:g} s (state {client.bridge_state!r})"
+
+        def actuator_damping() -> bool:  # sim_node: actuator=damping; hardware_node: state=safety
+            return any(
+                v.get("actuator") == "damping" or v.get("state") == "safety"
+                for v in client.watch.diagnostics.values()
+            )
+
+        # The actuator's command watchdog latches damping on its own; its diagnostics (1 Hz) say so.
+        if client.spin_until(actuator_damping, timeout_s):
+            return "actuator latched damping (command watchdog)"
+        return f"actuator damping not confirmed within {timeout_s:g} s"
 
     def require_client(self) -> StackClient:
         if self.client is None:

@@ -79,6 +79,8 @@ class NodeSpec:
     executable: str
     params: Mapping[str, object] = field(default_factory=dict)
     args: tuple[str, ...] = ()  # command-line arguments before --ros-args (e.g. bringup's options)
+    essential: bool = True  # sim_stack.StackNode.essential: its loss stops the stack (after damping)
+    stop_rank: int = 0  # sim_stack.StackNode.stop_rank: lower ranks are stopped first
 
     @property
     def label(self) -> str:
@@ -109,6 +111,8 @@ def stack_nodes(
             node.package,
             node.executable,
             {**node_parameters(node, arguments), **extra.get(node.executable, {})},
+            essential=node.essential,
+            stop_rank=node.stop_rank,
         )
         for node in SESSION_NODES
     ]
@@ -243,6 +247,7 @@ class StackSupervisor:
         self.log_dir = Path(log_dir)
         self.env = dict(env)
         self.processes: dict[str, ManagedProcess] = {}
+        self.stopped_at: dict[str, float] = {}  # label -> monotonic time stop_all saw it exit
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -273,16 +278,26 @@ class StackSupervisor:
         return process.returncode()
 
     def stop_all(self, sigint_timeout_s: float = 5.0) -> dict[str, int | None]:
-        """SIGINT to every node at once (the bridge first in the list), then SIGKILL stragglers."""
-        order = list(reversed(list(self.processes)))
-        for label in order:
-            self.processes[label].send_sigint()
-        deadline = time.monotonic() + sigint_timeout_s
-        for label in order:
-            process = self.processes[label]
-            if not process.wait(max(0.0, deadline - time.monotonic())):
-                process.kill()
-            process.close_log()
+        """End every node in waves of NodeSpec.stop_rank (sim_stack: the policy and the nodes that
+        feed it, then the bridge, then the actuator): SIGINT to a wave, wait until it has exited
+        (SIGKILL after sigint_timeout_s), then the next. So the bridge damps (its shutdown) while
+        the actuator still runs, and no policy target arrives after the bridge's damping.
+
+        Returns the exit codes in stop order; `stopped_at` keeps when each exit was seen."""
+        ranks = sorted({p.spec.stop_rank for p in self.processes.values()})
+        order: list[str] = []
+        for rank in ranks:
+            wave = [label for label, p in self.processes.items() if p.spec.stop_rank == rank]
+            for label in wave:
+                self.processes[label].send_sigint()
+            deadline = time.monotonic() + sigint_timeout_s
+            for label in wave:
+                process = self.processes[label]
+                if not process.wait(max(0.0, deadline - time.monotonic())):
+                    process.kill()
+                self.stopped_at.setdefault(label, time.monotonic())
+                process.close_log()
+            order += wave
         return {label: self.processes[label].returncode() for label in order}
 
     def __enter__(self) -> StackSupervisor:
