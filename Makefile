@@ -23,7 +23,7 @@ TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policie
 SIM_POLICY_ARG := $(if $(filter command line,$(origin POLICY)),--policy $(POLICY))
 SIM ?= mujoco
 
-.PHONY: setup demo sim teleop drive-check test lint train train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap \
+.PHONY: setup demo sim teleop drive-check test lint train train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap stress \
 	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(SOURCE_PTH_STAMP) $(WS_STAMP)
@@ -100,6 +100,9 @@ bench-policy: setup
 
 bench-loop: setup
 	$(ROS_RUN) $(PY) -m solo12_sim.bench_loop $(ARGS)
+
+stress: setup
+	$(ROS_RUN) $(PY) -m solo12_sim.stress $(ARGS)
 
 bench-host: setup
 	$(PY) -m solo12_policy.bench_host_timing $(ARGS)
