@@ -230,10 +230,15 @@ class StackSession:
         return self.client
 
     def stop(self, sigint_timeout_s: float = 5.0) -> dict[str, int | None]:
-        """Zero command, close the client, end every node (SIGINT, then SIGKILL)."""
+        """Zero command, ask a running bridge to damp, close the client, end every node (SIGINT,
+        then SIGKILL). The damp request makes a clean shutdown the bridge's quiet "damp requested"
+        rather than its target watchdog's error once the policy is stopped first."""
         if self.client is not None:
             try:
                 self.client.send_cmd_vel(0.0, 0.0, 0.0)
+                bridge = self.supervisor.processes.get("pd_bridge_node")
+                if bridge is not None and bridge.alive() and self.client.bridge_state not in ("", "damping"):
+                    self.client.call("damp", timeout_s=1.0)  # never raises; the bridge damps on exit anyway
             finally:
                 self.client.close()
                 self.client = None
