@@ -238,6 +238,8 @@ class StackSession:
                 self.client.send_cmd_vel(0.0, 0.0, 0.0)
                 bridge = self.supervisor.processes.get("pd_bridge_node")
                 if bridge is not None and bridge.alive() and self.client.bridge_state not in ("", "damping"):
+                    # The stop that brought us here (a Ctrl-C's flag) must not interrupt it: bounded (2 s).
+                    self.client.stop = None
                     self.client.call("damp", timeout_s=1.0)  # never raises; the bridge damps on exit anyway
             finally:
                 self.client.close()
