@@ -290,6 +290,7 @@ def test_commands_outside_the_bounds_are_refused_counted_and_never_sent():
     assert not loop.set_command(hold(kp=1e6), 0.003)
     assert loop.acceptance.rejected == 3
     assert loop.acceptance.rejected_by_kind == {
+        "source": 0,  # the loop has no graph: command_source is the node's (hardware_node)
         "malformed": 0,
         "q_ref": 1,
         "dq_ref": 0,
