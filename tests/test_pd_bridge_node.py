@@ -186,9 +186,15 @@ def test_1e6_targets_while_walking_latch_damping_with_the_reason(domain_id, prob
         fake.target = np.full(12, 1e6)
         assert fake.wait_state("damping", 5.0), bridge.output()
         assert "walking -> damping: implausible joint_targets: FL_KFE moved 1e+06 rad in" in bridge.output()
-        fake.raw_commands.clear()
+        # The state (its own topic) can arrive before walking commands the bridge sent just before
+        # the transition and that still wait unread on a loaded machine: from the first damping
+        # command on (one writer, in order), every command must be damping.
+        assert probe.spin_until(lambda: any(c.is_damping() for c in fake.commands()), 5.0), bridge.output()
         probe.spin_for(0.2)
-        assert all(np.all(c.kp == 0) and not np.any(c.q_ref) for c in fake.commands())
+        commands = fake.commands()
+        damping = commands[next(i for i, c in enumerate(commands) if c.is_damping()) :]
+        assert len(damping) > 1 and all(np.all(c.kp == 0) and not np.any(c.q_ref) for c in damping)
+        assert all(np.all(c.kd == C.SAFETY_KD_NM_S_PER_RAD) for c in damping)
         assert bridge.stop() == 0, bridge.output()
 
 
