@@ -6,7 +6,8 @@
    ROS_DOMAIN_ID of its own (the environment's, else a free one) and waits for its
    "ready for /cmd_vel" line.
 2. Starts teleop_keyboard (found as `ros2 run` finds it) in a pseudo-terminal on that
-   domain and waits until its status line shows the bridge walking.
+   domain and waits until its status line shows the bridge walking (the check's own
+   observer first waits until it has the bridge state and odom itself).
 3. Holds w as a desktop's autorepeat sends it (press, 0.5 s, then 30 a second) for
    --hold s and lets go: the teleop sends zero, the robot stands.
 4. Holds w again QUIET_HOLD_S and freezes the teleop (SIGSTOP) while the key is still
@@ -79,6 +80,7 @@ MIN_DISTANCE_M = 3.0
 STOP_LIMIT_S = CMD_VEL_TIMEOUT_S + 1.5
 SIM_READY_TIMEOUT_S = 240.0  # five nodes importing torch, mujoco, pybullet on a loaded 2-core machine
 TELEOP_READY_TIMEOUT_S = 60.0
+OBSERVER_READY_TIMEOUT_S = 30.0  # the observer's discovery of the stack (bridge state, odom)
 SIM_STOP_TIMEOUT_S = 30.0
 READY_LINE = "ready for /cmd_vel"
 
@@ -112,6 +114,25 @@ def watch(observer: DriveObserver, seconds: float, until: Callable[[], bool] | N
         observer.spin_for(0.05)
         if observer.bridge_state != "walking":
             raise CheckError(f"the bridge left walking: {observer.bridge_state!r} (see the sim's log)")
+
+
+def wait_for_walking(observer: DriveObserver) -> None:
+    """Spin the new observer until it has the bridge's (latched) state and odom itself: its
+    discovery and the latched sample's delivery take a while (0.1 s measured beside training,
+    odom first), and watch() reads only the state the observer has. The teleop's "bridge
+    walking" is the teleop's view; taking it for the observer's read a state not yet
+    received as the bridge leaving walking ('')."""
+
+    def known() -> bool:
+        return bool(observer.bridge_state and observer.odom)
+
+    if not observer.spin_until(known, OBSERVER_READY_TIMEOUT_S):
+        raise CheckError(
+            f"the observer got no bridge state and odom in {OBSERVER_READY_TIMEOUT_S:.0f} s "
+            f"(state {observer.bridge_state!r}, {len(observer.odom)} odom)"
+        )
+    if observer.bridge_state != "walking":
+        raise CheckError(f"the bridge is not walking: {observer.bridge_state!r} (see the sim's log)")
 
 
 def hold_while_watching(
@@ -243,6 +264,7 @@ def run_check(args: argparse.Namespace, domain_id: int, out: Path) -> CheckResul
                 raise CheckError(f"sim not ready (rc={sim.returncode()}): {sim.output()[-800:]!r}")
             time.sleep(0.2)
         observer = DriveObserver(domain_id)
+        wait_for_walking(observer)
         drive_phases(result, observer, env, args)
     except CheckError as exc:
         result.error = str(exc)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 import rclpy
@@ -114,6 +115,13 @@ class DriveObserver:
         deadline = time.monotonic() + seconds
         while (left := deadline - time.monotonic()) > 0.0:
             self.executor.spin_once(timeout_sec=min(left, SPIN_SLICE_S))
+
+    def spin_until(self, predicate: Callable[[], bool], timeout_s: float) -> bool:
+        """Spin until predicate() or timeout_s; predicate()'s last value."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate() and (left := deadline - time.monotonic()) > 0.0:
+            self.executor.spin_once(timeout_sec=min(left, SPIN_SLICE_S))
+        return bool(predicate())
 
     def close(self) -> None:
         self.executor.shutdown()
