@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from training.commands import CommandRanges, CommandSampler
-from training.terrain_curriculum import TerrainCurriculum
+from training.terrain_curriculum import TerrainCurriculum, env_counts_by_type
 
 
 def fake_matrix_terrain(rows: int = 10, cols: int = 4) -> SimpleNamespace:
@@ -124,3 +124,50 @@ def test_turn_in_place_share_zeroes_the_planar_command_and_keeps_the_yaw_rate():
     sampler = CommandSampler(n, CommandRanges(turn_in_place_probability=0.0), np.random.default_rng(4))
     sampler.resample(np.arange(n))
     assert np.mean(np.all(sampler.commands[:, :2] == 0.0, axis=1)) < 0.09
+
+
+SHARES = {"smooth_slope": 0.1, "stairs_up": 0.6, "trench": 0.2, "bridge": 0.1}
+
+
+def test_env_shares_set_how_many_envs_each_terrain_type_gets():
+    terrain = fake_matrix_terrain()
+    even = TerrainCurriculum(terrain, 20, np.random.default_rng(0), episode_length_s=20.0)
+    assert even.cols.tolist() == (np.arange(20) % 4).tolist()  # the paper's round robin
+    cur = TerrainCurriculum(terrain, 20, np.random.default_rng(0), 20.0, env_shares=SHARES)
+    assert np.bincount(cur.cols, minlength=4).tolist() == [2, 12, 4, 2]
+    # largest remainder: 7 envs at these shares are 0.7/4.2/1.4/0.7 -> 1/4/1/1
+    assert env_counts_by_type(terrain.matrix.tile_types[0], 7, SHARES) == {
+        "smooth_slope": 1,
+        "stairs_up": 4,
+        "trench": 1,
+        "bridge": 1,
+    }
+
+
+@pytest.mark.parametrize(
+    "shares, message",
+    [
+        ({"smooth_slope": 0.5, "stairs_up": 0.5, "trench": 0.0}, r"no share for type \['bridge'\]"),
+        ({**SHARES, "lava": 0.0}, r"no column of type \['lava'\]"),
+        ({**SHARES, "trench": 0.3}, "add up to 1"),
+        ({**SHARES, "trench": -0.1, "stairs_up": 0.9}, ">= 0"),
+    ],
+)
+def test_env_shares_that_do_not_fit_the_matrix_are_refused(shares, message):
+    with pytest.raises(ValueError, match=message):
+        TerrainCurriculum(fake_matrix_terrain(), 20, np.random.default_rng(0), 20.0, env_shares=shares)
+
+
+def test_a_resume_with_other_shares_moves_envs_onto_rows_of_their_new_type():
+    old = TerrainCurriculum(fake_matrix_terrain(), 40, np.random.default_rng(1), episode_length_s=20.0)
+    old.levels[:] = np.array([1, 7, 4, 9])[old.cols]  # one row per type: smooth 1, stairs 7, ...
+    cur = TerrainCurriculum(fake_matrix_terrain(), 40, np.random.default_rng(2), 20.0, env_shares=SHARES)
+    cur.load_state_dict(old.state_dict())
+    assert cur.rebalance() == 14  # 10 per type -> 4/24/8/4: 6 + 2 + 6 envs move to stairs_up
+    assert np.bincount(cur.cols, minlength=4).tolist() == [4, 24, 8, 4]
+    assert cur.levels.tolist() == np.array([1, 7, 4, 9])[cur.cols].tolist()  # rows of the new type
+    assert cur.rebalance() == 0
+    again = TerrainCurriculum(fake_matrix_terrain(), 40, np.random.default_rng(3), 20.0, env_shares=SHARES)
+    state = cur.state_dict()
+    again.load_state_dict(state)
+    assert again.rebalance() == 0 and again.state_dict() == state  # same shares: an exact resume

@@ -62,7 +62,10 @@ class Solo12Env(VecEnv):
         self.max_episode_length = int(round(cfg.episode_length_s / self.dt_s))
         self.rng = np.random.default_rng(cfg.seed)
         self.terrain = make_terrain(cfg.terrain, self.rng)
-        self.curriculum = TerrainCurriculum(self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s)
+        shares = dict(cfg.terrain_env_shares) if cfg.terrain_env_shares is not None else None
+        self.curriculum = TerrainCurriculum(
+            self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s, env_shares=shares
+        )
         if backend is None:
             # One model per terrain model family (the static boxes of discrete-obstacle tiles are
             # only in their envs' models), each with its friction variants.
@@ -235,11 +238,15 @@ class Solo12Env(VecEnv):
         """What a checkpoint needs besides PPO's: the curriculum's tiles and the env's RNG."""
         return {"curriculum": self.curriculum.state_dict(), "rng": self.rng.bit_generator.state}
 
-    def load_state_dict(self, state: dict) -> None:
-        """Restore state_dict() (of a checkpoint) and start every env's episode on its tile."""
+    def load_state_dict(self, state: dict) -> int:
+        """Restore state_dict() (of a checkpoint) and start every env's episode on its tile; returns
+        how many envs moved to another terrain type to meet this run's env shares (0: an exact
+        resume)."""
         self.curriculum.load_state_dict(state["curriculum"])
         self.rng.bit_generator.state = state["rng"]
+        moved = self.curriculum.rebalance()
         self._start_all_episodes()
+        return moved
 
     def restart_on_tiles(self, levels: np.ndarray, cols: np.ndarray) -> None:
         """Every env starts a new episode on matrix tile (levels[i], cols[i]) (evaluation)."""

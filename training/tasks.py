@@ -27,6 +27,9 @@ class EnvConfig:
     nthread: int = 2
     obs_terms: tuple[str, ...] = BASELINE_TERMS
     terrain: str = "flat"  # terrain_curriculum.TERRAIN_KINDS: "flat", "level_hfield", "matrix" (10 x 20)
+    # Share of the envs per terrain type of the matrix ((type, share), ...); None: evenly over the
+    # 20 columns, the paper's (so a type's share is its column share, TYPE_PROPORTIONS).
+    terrain_env_shares: tuple[tuple[str, float], ...] | None = None
     # Robot collision geometry (solo12_description.mujoco_model.COLLISION_MODELS). Every task trains
     # on primitives, the shank capsule and foot sphere the PyBullet model of the nodes collides
     # with: against a heightfield the meshes cost ~20x a plane, and on the plane they still double
@@ -115,6 +118,26 @@ class TaskConfig:
 AIR_TIME_ON = (("reward_feet_air_time", 2.0),)
 
 
+# Share of the envs per terrain type on the matrix tasks (from adaptive iteration 3550). The paper
+# spreads envs evenly over the columns (trench 25 %, bridge 15 %, 10 % each for the rest). At 3550
+# (`python -m training.terrain_report`, 50-iteration windows over iterations 2750-3550) trench and
+# bridge envs moved up on 93-99 % of their episodes at the top rows, while discrete-obstacle envs
+# fell in 56-67 % of theirs and stayed on row ~3.6, and the obstacle rows are what Table IV still
+# fails (MuJoCo planar_obstacles 70 %, all_but_inclines 50 %: every failure a trip on a 4 cm box).
+# So obstacles get 30 % of the envs, trench/bridge keep 25 % together, stepping stones (not in
+# Table IV; they sink into the 0.05 m grid) 5 %.
+MATRIX_ENV_SHARES = (
+    ("smooth_slope", 0.10),
+    ("rough_slope", 0.10),
+    ("stairs_up", 0.10),
+    ("stairs_down", 0.10),
+    ("discrete_obstacles", 0.30),
+    ("stepping_stones", 0.05),
+    ("trench", 0.15),
+    ("bridge", 0.10),
+)
+
+
 def _task(name: str, iterations: int, description: str, ppo: dict = PPO_CPU, **env_kw) -> TaskConfig:
     return TaskConfig(
         name=name, env=EnvConfig(**env_kw), ppo=ppo, iterations=iterations, description=description
@@ -137,6 +160,7 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
         penalty_curriculum=PenaltyCurriculum(start_iteration=100, ramp_iterations=1500),
     ),
     "adaptive": _task(
@@ -146,6 +170,7 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
         adaptive_rewards=True,
     ),
     "baseline": _task(
@@ -154,6 +179,7 @@ TASKS: dict[str, TaskConfig] = {
         "Ablation: terrain matrix, no height map, no adaptive rewards.",
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
     ),
     "heightmap": _task(
         "heightmap",
@@ -162,6 +188,7 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
     ),
 }
 

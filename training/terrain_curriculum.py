@@ -9,6 +9,12 @@ start on rows 0-5 (paper's code) and spawn in the 1 x 1 m area at their tile's c
 and bridge tiles they spawn at the hub (+-0.05 m, paper's code) facing one of the eight radial
 corridors (heading quantised to 45 degrees). The rows and columns of all envs are the
 curriculum's state: `state_dict()` goes into every checkpoint so a resumed run goes on where it was.
+
+Envs are spread evenly over the columns (paper), or by a share of the envs per terrain type
+(`env_shares`, EnvConfig.terrain_env_shares), evenly over that type's columns. A resumed run whose
+saved columns give other shares is rebalanced once (`rebalance()`): surplus envs of a type move to
+the types short of theirs, each onto a row drawn from the rows its new type's envs are on, so the
+curriculum's progress per type is kept.
 """
 
 import numpy as np
@@ -172,20 +178,63 @@ def make_terrain(kind: str, rng: np.random.Generator) -> FlatTerrain | MatrixTer
     raise ValueError(f"unknown terrain {kind!r}; expected one of {TERRAIN_KINDS}")
 
 
+def env_counts_by_type(column_types: np.ndarray, num_envs: int, shares: dict[str, float]) -> dict[str, int]:
+    """Envs per terrain type for these shares (largest remainder: the counts add up to num_envs).
+
+    Raises ValueError for a share of a type the matrix has no column of, a type of the matrix
+    without a share, a negative share, or shares that do not add up to 1."""
+    present = list(dict.fromkeys(str(t) for t in column_types))
+    unknown = sorted(set(shares) - set(present))
+    missing = sorted(set(present) - set(shares))
+    if unknown or missing:
+        raise ValueError(
+            f"terrain env shares: no column of type {unknown} / no share for type {missing};"
+            f" the matrix has {present}"
+        )
+    values = np.array([float(shares[t]) for t in present])
+    if not np.all(np.isfinite(values)) or np.any(values < 0) or abs(values.sum() - 1.0) > 1e-6:
+        raise ValueError(f"terrain env shares must be >= 0 and add up to 1, got {dict(shares)}")
+    exact = values * num_envs
+    counts = np.floor(exact).astype(np.int64)
+    short = num_envs - int(counts.sum())
+    counts[np.argsort(counts - exact, kind="stable")[:short]] += 1
+    return dict(zip(present, counts.tolist(), strict=True))
+
+
+def assign_columns(column_types: np.ndarray, num_envs: int, shares: dict[str, float] | None) -> np.ndarray:
+    """Column of every env: round robin over all columns (shares None, the paper's), else each
+    type's count of envs (env_counts_by_type) round robin over that type's columns."""
+    if shares is None:
+        return np.arange(num_envs) % len(column_types)
+    cols = []
+    for kind, count in env_counts_by_type(column_types, num_envs, shares).items():
+        own = np.flatnonzero(column_types == kind)
+        cols.append(own[np.arange(count) % len(own)])
+    return np.concatenate(cols).astype(np.int64)
+
+
 class TerrainCurriculum:
     """Row (difficulty level) and column (terrain type) of every env, spawn points and updates."""
 
-    def __init__(self, terrain, num_envs: int, rng: np.random.Generator, episode_length_s: float) -> None:
+    def __init__(
+        self,
+        terrain,
+        num_envs: int,
+        rng: np.random.Generator,
+        episode_length_s: float,
+        env_shares: dict[str, float] | None = None,
+    ) -> None:
         self.terrain = terrain
         self.rng = rng
         self.episode_length_s = episode_length_s
         self.enabled = not terrain.is_flat
         self.spawn_xy_m = np.zeros((num_envs, 2))
+        self.env_shares = env_shares
         if self.enabled:
-            self.levels = rng.integers(0, min(MAX_INIT_LEVEL, terrain.rows - 1) + 1, num_envs)
-            self.cols = np.arange(num_envs) % terrain.cols
-            self.tile_size_m = terrain.matrix.tile_size_m
             self.column_types = terrain.matrix.tile_types[0]
+            self.levels = rng.integers(0, min(MAX_INIT_LEVEL, terrain.rows - 1) + 1, num_envs)
+            self.cols = assign_columns(self.column_types, num_envs, env_shares)
+            self.tile_size_m = terrain.matrix.tile_size_m
             self.narrow = np.isin(self.column_types, NARROW_TYPES)  # per column
             self.climb = np.isin(self.column_types, CLIMB_TYPES)
         else:
@@ -276,3 +325,33 @@ class TerrainCurriculum:
             raise ValueError(f"curriculum state has tiles outside the {rows} x {columns} matrix")
         self.levels[:] = levels
         self.cols[:] = cols
+
+    def rebalance(self) -> int:
+        """Move envs between terrain types until each type has its share (env_shares); returns how
+        many moved (0 when the shares are even or already met: an exact resume stays exact).
+
+        A moved env goes to the least used column of its new type, on a row drawn from the rows of
+        the envs already there (rows 0-MAX_INIT_LEVEL when there are none)."""
+        if not self.enabled or self.env_shares is None:
+            return 0
+        target = env_counts_by_type(self.column_types, len(self.cols), self.env_shares)
+        types = self.column_types[self.cols]
+        surplus = []
+        for kind, count in target.items():
+            own = np.flatnonzero(types == kind)
+            if len(own) > count:
+                surplus.extend(self.rng.choice(own, len(own) - count, replace=False).tolist())
+        moving = iter(self.rng.permutation(np.array(surplus, dtype=np.int64)))
+        for kind, count in target.items():
+            own_cols = np.flatnonzero(self.column_types == kind)
+            staying = np.flatnonzero(types == kind)
+            rows_there = self.levels[staying]
+            for _ in range(count - len(staying)):
+                env = next(moving)
+                used = np.bincount(self.cols, minlength=self.terrain.cols)[own_cols]
+                self.cols[env] = own_cols[np.argmin(used)]
+                if len(rows_there):
+                    self.levels[env] = self.rng.choice(rows_there)
+                else:
+                    self.levels[env] = self.rng.integers(0, min(MAX_INIT_LEVEL, self.terrain.rows - 1) + 1)
+        return len(surplus)

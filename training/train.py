@@ -106,8 +106,10 @@ def resume_from(runner: OnPolicyRunner, env: Solo12Env, checkpoint: str) -> None
     """PPO state from the checkpoint, and the env's curriculum and RNGs where it has them."""
     infos = runner.load(checkpoint) or {}
     if "env_state" in infos:
-        env.load_state_dict(infos["env_state"])
+        moved = env.load_state_dict(infos["env_state"])
         torch.set_rng_state(infos["torch_rng_state"])
+        if moved:
+            print(f"{checkpoint}: {moved} envs moved to another terrain type for this task's env shares")
     else:
         print(f"{checkpoint}: no curriculum state (written before it was saved); envs start on rows 0-5")
     env.set_iteration(runner.current_learning_iteration + 1)
