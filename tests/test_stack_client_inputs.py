@@ -12,7 +12,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image
 from solo12_description import constants as C
 from solo12_sim.drive_observer import DriveObserver
-from solo12_sim.stack_client import StackClient
+from solo12_sim.stack_client import StackClient, largest_gap_ms
 from solo12_terrain_classifier.height_map_msg import fill_height_map_image
 from std_msgs.msg import String
 
@@ -116,3 +116,10 @@ def test_drive_observer_counts_what_it_does_not_believe(domain_id, probe):
         assert observer.rtf == []
     finally:
         observer.close()
+
+
+def test_largest_gap_counts_the_edges_of_the_window():
+    arrivals = [10.00, 10.01, 10.02, 10.40, 10.41]
+    assert largest_gap_ms(arrivals, 10.0, 10.5) == pytest.approx(380.0)  # 10.02 -> 10.40
+    assert largest_gap_ms(arrivals, 10.0, 11.5) == pytest.approx(1090.0)  # silent after 10.41
+    assert np.isnan(largest_gap_ms(arrivals, 12.0, 13.0))

@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,11 +62,27 @@ class BaseState:
     yaw_rate_radps: float = float("nan")
 
 
+ARRIVALS_KEPT = 20000  # 200 s of odom at 100 Hz
+
+
+def largest_gap_ms(times_s: Sequence[float], start_s: float, end_s: float) -> float:
+    """Longest time (ms) without an arrival between start_s and end_s (NaN when none came)."""
+    inside = [t for t in times_s if start_s <= t <= end_s]
+    if not inside:
+        return float("nan")
+    edges = np.diff(np.array([start_s, *inside, end_s]))
+    return float(1e3 * edges.max())
+
+
 @dataclass
 class Watch:
     """What the client saw since it started (or since `reset_counts`)."""
 
     joint_target_times_s: list[float] = field(default_factory=list)
+    # Arrival times (monotonic s) of the sim's odom and of the height maps, the last ARRIVALS_KEPT:
+    # the stress test reads a stream's pauses from their gaps (largest_gap_ms).
+    odom_times_s: deque[float] = field(default_factory=lambda: deque(maxlen=ARRIVALS_KEPT))
+    height_map_times_s: deque[float] = field(default_factory=lambda: deque(maxlen=ARRIVALS_KEPT))
     joint_commands_received: int = 0
     non_finite_joint_commands: int = 0
     non_finite_joint_targets: int = 0
@@ -126,6 +143,7 @@ class StackClient:
         self.watch.ignored[topic] = self.watch.ignored.get(topic, 0) + 1
 
     def _on_odom(self, msg: Odometry) -> None:
+        self.watch.odom_times_s.append(time.monotonic())
         p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z, t.angular.z)
         if not all(math.isfinite(v) for v in values) or odom_violation(
@@ -169,6 +187,7 @@ class StackClient:
             self.watch.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
 
     def _on_height_map(self, msg: Image) -> None:
+        self.watch.height_map_times_s.append(time.monotonic())
         try:
             heights = decode_height_map_image(msg)
         except HeightMapMessageError:

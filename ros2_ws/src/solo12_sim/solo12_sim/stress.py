@@ -31,10 +31,15 @@ phases 1 and 3. Rejections per kind are read from /diagnostics at the end of pha
 (commands_rejected_<kind>), the bridge (<input>_rejected), the policy (rejected_<input>).
 nonfinite_commands counts the non-finite /joint_commands received here over the whole run
 (the hostile ones are finite: out of range or malformed, so every count is the bridge's).
+Stalls of a stream, as this process receives it: onlooker_odom_gap_ms, the longest time without
+the sim's odom (100 Hz) during phase 3 (a discovery stall in sim_node shows here before it trips a
+watchdog); kill_height_map_gap_ms, the longest time without a height map (50 Hz) in the 1.5 s
+after the classifier's kill (heightmap_node writes to the dead reader: a dying-peer stall).
 Last line:
 
     falls=... watchdog_trips=... nonfinite_commands=... hostile_dampings=... kill_to_damping_ms=...
-    non_essential_kill_walk_m=... onlooker_joins=... rej_sim_<kind>=... rej_bridge_<input>=...
+    non_essential_kill_walk_m=... onlooker_joins=... onlooker_odom_gap_ms=...
+    kill_height_map_gap_ms=... rej_sim_<kind>=... rej_bridge_<input>=...
     rej_policy_<input>=... duration_s=...
 
 Exit code 0 when it ran to the end (whatever the figures), 1 when the stack failed to come
@@ -63,6 +68,7 @@ from solo12_pd_bridge.joint_command_codec import JointCommand, encode
 from solo12_terrain_classifier.height_map_msg import fill_height_map_image
 from trajectory_msgs.msg import JointTrajectory
 
+from solo12_sim.stack_client import largest_gap_ms
 from solo12_sim.stack_session import StackError, StackSession
 from solo12_sim.stack_supervisor import _interrupt_when_parent_dies
 
@@ -380,11 +386,14 @@ def main(argv: list[str] | None = None) -> int:
 
         # 3. onlookers
         seen = len(c.watch.bridge_states)
+        started_s = time.monotonic()
         joins = run_onlookers(s, args.onlookers, share["onlookers"], log_dir)
         trips = s.dampings_since(seen)
         s.falls += trips
+        onlooker_odom_gap_ms = largest_gap_ms(c.watch.odom_times_s, started_s, time.monotonic())
         print(
             f"phase onlookers: joins={joins}/{args.onlookers} watchdog_trips={trips} "
+            f"largest odom gap {onlooker_odom_gap_ms:.0f} ms "
             f"bridge={c.bridge_state} reason: {session.last_bridge_fault() if trips else '-'}",
             flush=True,
         )
@@ -397,12 +406,16 @@ def main(argv: list[str] | None = None) -> int:
         # 4. kills
         kill_share = max(1.5, share["kills"] - 0.5)
         x0, y0 = c.base.x_m, c.base.y_m
+        killed_s = time.monotonic()
         session.supervisor["classifier_node"].kill()
         s.tick(kill_share)
         walk_m = math.hypot(c.base.x_m - x0, c.base.y_m - y0)
+        # heightmap_node writes to the killed classifier: does its stream pause (dying peer)?
+        kill_height_map_gap_ms = largest_gap_ms(c.watch.height_map_times_s, killed_s, time.monotonic())
         print(
             f"phase kill non-essential: classifier_node killed, walked {walk_m:.2f} m in "
-            f"{kill_share:.1f} s after it, bridge={c.bridge_state} lost={session.lost}",
+            f"{kill_share:.1f} s after it, largest height_map gap {kill_height_map_gap_ms:.0f} ms, "
+            f"bridge={c.bridge_state} lost={session.lost}",
             flush=True,
         )
         seen = len(c.watch.bridge_states)
@@ -425,6 +438,8 @@ def main(argv: list[str] | None = None) -> int:
             "kill_to_damping_ms": f"{kill_ms:.0f}",
             "non_essential_kill_walk_m": f"{walk_m:.2f}",
             "onlooker_joins": joins,
+            "onlooker_odom_gap_ms": f"{onlooker_odom_gap_ms:.0f}",
+            "kill_height_map_gap_ms": f"{kill_height_map_gap_ms:.0f}",
             **rejected,
         }
         if s.fall_notes:
