@@ -134,9 +134,8 @@ def executable_path(package: str, executable: str) -> Path:
     return path
 
 
-# `make stress` (20 onlooker joins per run, training beside it): with Fast DDS's default
-# transports (shared memory + UDP) 2 of 3 runs tripped the bridge's 0.25 s joint_states watchdog
-# (largest odom gap 347 ms); UDPv4 only: 0 of 3 (largest gap 150 ms).
+# Fast DDS's shared-memory transport stalls a writer whose reader died (sim_node's stream paused
+# 331-1006 ms after a bridge kill, 3 of 3 runs; UDPv4 only: 0 of 3): docs/real_robot.md.
 DDS_TRANSPORTS = "UDPv4"
 
 
