@@ -118,9 +118,9 @@ class TaskConfig:
 AIR_TIME_ON = (("reward_feet_air_time", 2.0),)
 
 
-# Share of the envs per terrain type on the matrix tasks (from adaptive iteration 3550). The paper
+# Share of the envs per terrain type on the matrix tasks (from adaptive iteration 3600). The paper
 # spreads envs evenly over the columns (trench 25 %, bridge 15 %, 10 % each for the rest). At 3550
-# (`python -m training.terrain_report`, 50-iteration windows over iterations 2750-3550) trench and
+# (`python -m training.terrain_report`, 50-iteration windows over iterations 2750-3550), trench and
 # bridge envs moved up on 93-99 % of their episodes at the top rows, while discrete-obstacle envs
 # fell in 56-67 % of theirs and stayed on row ~3.6, and the obstacle rows are what Table IV still
 # fails (MuJoCo planar_obstacles 70 %, all_but_inclines 50 %: every failure a trip on a 4 cm box).
