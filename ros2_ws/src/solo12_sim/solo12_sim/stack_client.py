@@ -3,8 +3,10 @@
 Used by `bringup`, `bench_loop` and the sim-in-the-loop tests, so all three
 drive and watch the stack the same way. It owns an rclpy context on the given
 domain (never the global one, so a test process can hold several), one node
-and a single-threaded executor that the caller spins through `spin_for` /
-`spin_until` between its own work.
+and rclpy's C++ EventsExecutor (see solo12_node_kit.executor) that the caller spins through
+`spin_for` / `spin_until` between its own work. Python's SingleThreadedExecutor cost this
+client ~40 % of a core at the stack's message rates (odom, targets, height maps, diagnostics)
+on the 2-core machine, CPU the stack's 0.25 s watchdogs then missed.
 
 What it shows is what an operator's summary prints, so it keeps only what can be true:
 odom that is finite and within solo12_description.sensor_bounds, height maps the topic's
@@ -29,7 +31,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
 from solo12_description.sensor_bounds import heights_violation, odom_violation
@@ -110,7 +112,7 @@ class StackClient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.base = BaseState()
         self.terrain_class = ""
