@@ -3,7 +3,7 @@
 Physics runs in a dedicated thread in chunks, paced against the wall clock at
 real_time_factor (0: as fast as it can). The thread steps the world up to the
 next publish event, publishes joint_states and imu (joint_state_rate_hz, default
-250) and ground-truth odom (odom_rate_hz, default 100: frame odom -> base_link,
+200, see JOINT_STATE_RATE_HZ) and ground-truth odom (odom_rate_hz, default 100: frame odom -> base_link,
 twist in base_link) on simulated-time deadlines, then sleeps until the wall clock
 catches up. If it falls behind by more than MAX_LAG_S it re-anchors instead of
 bursting to catch up, and the real-time factor on diagnostics shows it.
@@ -58,6 +58,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from solo12_sim.world import PHYSICS_DT_S, RobotState, SimWorld, WorldConfig
 
+# A multiple of the policy's 100 Hz, so its loop can lock onto the stream (policy_runtime's
+# phase_error_s): at 250 Hz (4 ms) ticks alternate between 0 and 2 ms after an arrival. `make
+# bench-loop` (training paused, stack alone), state received -> targets published: 250 Hz median
+# 2.76 ms, p99 7.2-9.4 ms; 200 Hz median 1.25, p99 7.0; 500 Hz median 1.51, p99 6.1. 200 Hz also
+# costs its readers (bridge, policy) a fifth fewer messages than 250.
+JOINT_STATE_RATE_HZ = 200.0
 MAX_LAG_S = 0.05  # behind the wall clock by more than this: re-anchor rather than burst
 REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
 # The hardware's command timeout is 50 ms, its loop on a dedicated core. Here the bridge is a
@@ -76,7 +82,9 @@ class SimNode(Node):
         gui = self._param("gui", False, "open the PyBullet GUI")
         sensor_noise = self._param("sensor_noise", False, "Gaussian noise on joint states and imu")
         self._rtf = self._param("real_time_factor", 1.0, "sim time per wall time; 0 runs as fast as it can")
-        js_rate_hz = self._param("joint_state_rate_hz", 250.0, "joint_states and imu rate, in sim time (Hz)")
+        js_rate_hz = self._param(
+            "joint_state_rate_hz", JOINT_STATE_RATE_HZ, "joint_states and imu rate, in sim time (Hz)"
+        )
         odom_rate_hz = self._param("odom_rate_hz", 100.0, "ground-truth odom rate, in sim time (Hz)")
         seed = self._param("seed", 0, "seed of the sensor noise")
         timeout_s = self._param(
