@@ -15,6 +15,7 @@ import pybullet as pb
 import pytest
 from solo12_description import constants as C
 from solo12_description import mujoco_model, pybullet_model, urdf_source
+from solo12_description.orientation import roll_pitch_yaw
 from solo12_description.pd_law import pd_torque
 from solo12_description.urdf_source import RobotModelNotFound, solo12_urdf_path, solo12_urdf_text
 
@@ -194,9 +195,7 @@ def test_pybullet_refuses_non_finite_torques(pb_client):
 
 
 def _roll_pitch(quat_xyzw: np.ndarray) -> tuple[float, float]:
-    x, y, z, w = quat_xyzw
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    roll, pitch, _ = roll_pitch_yaw(quat_xyzw, "xyzw")
     return float(roll), float(pitch)
 
 

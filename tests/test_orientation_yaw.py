@@ -1,8 +1,8 @@
-"""The one yaw-from-quaternion function: known rotations in both storage orders, and its users."""
+"""Yaw (and roll, pitch) from a quaternion: known rotations in both storage orders, and its users."""
 
 import numpy as np
 import pytest
-from solo12_description.orientation import yaw_from_quaternion
+from solo12_description.orientation import roll_pitch_yaw, yaw_from_quaternion
 
 
 def axis_angle_wxyz(axis, angle_rad):
@@ -88,3 +88,15 @@ def test_training_and_the_sampler_use_it():
     by_yaw = sampler.sample(base, yaw_from_quaternion(q, "wxyz"))
     np.testing.assert_array_equal(sampler.sample_around(base, q, quat_order="wxyz"), by_yaw)
     np.testing.assert_array_equal(sampler.sample_around(base, to_xyzw(q), quat_order="xyzw"), by_yaw)
+
+
+def test_roll_pitch_yaw_of_a_zyx_rotation_in_both_orders():
+    roll, pitch, yaw = 0.3, -0.4, 2.5
+    q = hamilton(
+        axis_angle_wxyz([0, 0, 1], yaw),
+        hamilton(axis_angle_wxyz([0, 1, 0], pitch), axis_angle_wxyz([1, 0, 0], roll)),
+    )
+    assert roll_pitch_yaw(q, "wxyz") == pytest.approx([roll, pitch, yaw])
+    assert roll_pitch_yaw(to_xyzw(q), "xyzw") == pytest.approx([roll, pitch, yaw])
+    batch = roll_pitch_yaw(np.stack([q, axis_angle_wxyz([1, 0, 0], -0.7)]), "wxyz")
+    assert batch.shape == (2, 3) and batch[1] == pytest.approx([-0.7, 0.0, 0.0])

@@ -1,18 +1,12 @@
 """Batched rotation helpers for MuJoCo's w x y z quaternions (world <- base)."""
 
 import numpy as np
-from solo12_description.orientation import quaternion_components, yaw_from_quaternion
+from solo12_description.orientation import roll_pitch_yaw
 
 
 def quat_wxyz_to_rpy(quat_wxyz: np.ndarray) -> np.ndarray:
-    """(N, 3) roll, pitch, yaw (rad, ZYX Euler) of (N, 4) world <- base quaternions.
-
-    The yaw is solo12_description.orientation's, the one the height map turns with.
-    """
-    w, x, y, z = quaternion_components(quat_wxyz, "wxyz")
-    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
-    return np.stack([roll, pitch, yaw_from_quaternion(quat_wxyz, "wxyz")], axis=-1)
+    """(N, 3) roll, pitch, yaw (rad, ZYX Euler) of (N, 4) MuJoCo world <- base quaternions."""
+    return roll_pitch_yaw(quat_wxyz, "wxyz")
 
 
 def rotate_world_to_base(quat_wxyz: np.ndarray, vec_world: np.ndarray) -> np.ndarray:

@@ -33,6 +33,7 @@ import numpy as np
 
 from solo12_description import constants as C
 from solo12_description import mujoco_model
+from solo12_description.orientation import roll_pitch_yaw
 from solo12_description.pd_law import pd_torque
 
 SETTLE_S = 1.0
@@ -42,9 +43,7 @@ TIMING_BLOCKS = 10
 
 
 def _roll_pitch(quat_xyzw: np.ndarray) -> tuple[float, float]:
-    x, y, z, w = quat_xyzw
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    roll, pitch, _ = roll_pitch_yaw(quat_xyzw, "xyzw")
     return float(roll), float(pitch)
 
 

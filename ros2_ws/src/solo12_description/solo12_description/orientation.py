@@ -1,9 +1,11 @@
-"""Base yaw from a world <- base quaternion, in either storage order (one function for every user).
+"""Base yaw, roll and pitch from a world <- base quaternion, in either storage order (one function
+for every user).
 
 ROS messages and PyBullet store quaternions x y z w, MuJoCo w x y z (docs/interfaces.md,
 "Frames and conventions"). The height map is yaw-aligned, so the height-map node, the sampler,
-the training env and the evaluators all need the base yaw; they take it from here, naming the
-order they hold, so a swapped order cannot slip in silently.
+the training env and the evaluators all need the base yaw; the bridge's tilt limit, the demo's
+fall count, the evaluators' scoring and the training's terminations need roll and pitch. They
+take them from here, naming the order they hold, so a swapped order cannot slip in silently.
 """
 
 from __future__ import annotations
@@ -38,3 +40,15 @@ def yaw_from_quaternion(quat: np.ndarray, order: str) -> np.ndarray:
     """
     w, x, y, z = quaternion_components(quat, order)
     return np.arctan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def roll_pitch_yaw(quat: np.ndarray, order: str) -> np.ndarray:
+    """(..., 3) roll, pitch, yaw (rad, ZYX Euler) of world <- base quaternions (..., 4) in `order`.
+
+    Roll and pitch take a unit quaternion (normalise a measured one first); the yaw is
+    yaw_from_quaternion's, the one the height map turns with.
+    """
+    w, x, y, z = quaternion_components(quat, order)
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    return np.stack([roll, pitch, yaw_from_quaternion(quat, order)], axis=-1)

@@ -60,6 +60,7 @@ from enum import StrEnum
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.orientation import roll_pitch_yaw
 
 from solo12_pd_bridge.joint_command_codec import CommandError, JointCommand
 from solo12_pd_bridge.joint_order import JointNameError, clip_to_joint_limits, name_permutation, ordered
@@ -112,10 +113,8 @@ class Transition:
 
 def roll_pitch_from_quat_xyzw(quat_xyzw: np.ndarray) -> tuple[float, float]:
     """Roll and pitch (rad, ZYX Euler) of a unit quaternion world <- base, order x y z w."""
-    x, y, z, w = quat_xyzw
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    return roll, pitch
+    roll, pitch, _ = roll_pitch_yaw(quat_xyzw, "xyzw")
+    return float(roll), float(pitch)
 
 
 class SafetyStateMachine:

@@ -34,6 +34,7 @@ from nav_msgs.msg import Odometry
 from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
+from solo12_description.orientation import roll_pitch_yaw
 from solo12_description.sensor_bounds import heights_violation, odom_violation
 from solo12_node_kit.qos import observer_qos, topic_qos
 from solo12_node_kit.stop_signals import StopSignals
@@ -45,14 +46,6 @@ from trajectory_msgs.msg import JointTrajectory
 
 BRIDGE_SERVICES = ("stand_up", "walk", "damp", "passive")
 _HEIGHT_MAP_CENTRE = (C.HEIGHT_MAP_SHAPE[0] // 2) * C.HEIGHT_MAP_SHAPE[1] + C.HEIGHT_MAP_SHAPE[1] // 2
-
-
-def roll_pitch_yaw(qx: float, qy: float, qz: float, qw: float) -> tuple[float, float, float]:
-    """ZYX Euler angles (rad) of a world <- base quaternion in x y z w order."""
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return roll, pitch, yaw
 
 
 @dataclass
@@ -160,7 +153,7 @@ class StackClient:
         ):
             self._ignore("odom")
             return
-        roll, pitch, yaw = roll_pitch_yaw(q.x, q.y, q.z, q.w)
+        roll, pitch, yaw = (float(a) for a in roll_pitch_yaw(np.array([q.x, q.y, q.z, q.w]), "xyzw"))
         self.base = BaseState(
             time.monotonic(), p.x, p.y, p.z, roll, pitch, yaw, t.linear.x, t.linear.y, t.angular.z
         )
