@@ -177,16 +177,21 @@ def _param(value: object) -> str:
 
 
 class ProbeNode:
-    """An rclpy node in the test process, on the test's own domain."""
+    """An rclpy node in the test process, on the test's own domain.
+
+    Spun by rclpy's C++ EventsExecutor, as the stack's nodes are (solo12_node_kit.executor):
+    Python's SingleThreadedExecutor costs ~0.6 ms of CPU per message, so a probe taking the
+    sim's 200 Hz joint states and IMU while its timers stand in for the bridge took CPU the
+    nodes under test then missed on the 2-core machine (their 0.25 s watchdogs tripped)."""
 
     def __init__(self, domain_id: int, name: str = "test_probe") -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def spin_for(self, seconds: float) -> None:

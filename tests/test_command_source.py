@@ -93,7 +93,12 @@ def test_sim_node_refuses_joint_commands_while_a_foreign_publisher_exists(domain
             assert bridge.spin_until(lambda: latched in sim.output(), 5.0), sim.output()
             assert bridge.spin_until(lambda: diagnostic("actuator") == "damping", 5.0), sim.output()
             assert int(diagnostic("commands_rejected_source")) > 0
-            assert "last rejected joint_commands: foreign publisher" in diagnostic("damping_reason")
+            # The latch names the last refusal before it: the intruder's, by name, or (when its
+            # node's announcement came later than its endpoint, >0.25 s on a loaded machine) the
+            # same publisher while its node was not yet known. Both are the source check.
+            reason = diagnostic("damping_reason")
+            assert "last rejected joint_commands: " in reason, reason
+            assert "foreign publisher" in reason or "of a node not yet known" in reason, reason
     finally:
         if intruder is not None:
             intruder.close()

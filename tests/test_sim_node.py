@@ -185,7 +185,9 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         # The bridge goes quiet, the hostile commands go on: refused, so the watchdog fires.
         probe.node.destroy_timer(bridge)
         attack = sim_topics.keep_sending(hostile(kp=1e6), 0.01, hostile_pubs[0])
-        assert sim.wait_for_output("joints damping (latched until sim/reset): no joint_commands for", 10.0)
+        # Spinning, so the attack's timer publishes while we wait (wait_for_output does not spin).
+        latch = "joints damping (latched until sim/reset): no joint_commands for"
+        assert probe.spin_until(lambda: latch in sim.output(), 10.0), sim.output()
         assert "last rejected joint_commands: kp 1e+06 N m/rad on FL_HAA outside [0, 10]" in sim.output()
         probe.node.destroy_timer(attack)
         assert probe.spin_until(lambda: sim_topics.diagnostic("actuator") == "damping", 5.0)
