@@ -186,12 +186,12 @@ class ProbeNode:
 
     def __init__(self, domain_id: int, name: str = "test_probe") -> None:
         import rclpy
-        from rclpy.experimental import EventsExecutor
+        from solo12_node_kit.executor import events_executor
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = events_executor(self.context)
         self.executor.add_node(self.node)
 
     def spin_for(self, seconds: float) -> None:

@@ -178,3 +178,25 @@ def test_a_running_node_stops_on_a_signal_even_with_sigint_ignored(domain_id, si
     time.sleep(0.5)  # in the spin loop by now
     rc, stderr = _stop(proc, sig)
     assert rc == 0 and "Traceback" not in stderr, stderr
+
+
+def test_events_executor_starts_where_stderr_is_no_file(domain_id):
+    """rclpy's EventsExecutor() enables faulthandler on sys.stderr: where that is a stream with no
+    descriptor (pytest's capsys), events_executor falls back to the process's stderr."""
+    result = _run(
+        domain_id,
+        """
+        import io, sys
+        from solo12_node_kit.executor import events_executor
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        captured = io.StringIO()
+        sys.stderr = captured
+        executor = events_executor(context)
+        assert sys.stderr is captured
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+        print("ok")
+        """,
+    )
+    assert result.returncode == 0 and result.stdout.strip() == "ok", result.stderr

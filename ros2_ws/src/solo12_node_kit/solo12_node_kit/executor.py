@@ -39,7 +39,7 @@ from typing import TypeVar
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions, uninstall_signal_handlers
@@ -64,6 +64,23 @@ class StopRequest(StopSignals):
         return super().install()
 
 
+def events_executor(context: rclpy.Context) -> Executor:
+    """rclpy's EventsExecutor on `context`, also where sys.stderr is no file.
+
+    EventsExecutor() enables faulthandler on sys.stderr, which raises io.UnsupportedOperation
+    when stderr has been replaced by a stream without a file descriptor (pytest's capsys, an
+    embedding application); the process's own stderr (sys.__stderr__) takes the dumps then."""
+    try:
+        sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is an OSError
+        replaced, sys.stderr = sys.stderr, sys.__stderr__
+        try:
+            return EventsExecutor(context=context)
+        finally:
+            sys.stderr = replaced
+    return EventsExecutor(context=context)
+
+
 def spin_until_shutdown(
     node: NodeT, stop: StopRequest | None = None, on_stop: Callable[[NodeT], None] | None = None
 ) -> None:
@@ -78,7 +95,7 @@ def spin_until_shutdown(
         stop = StopRequest()
         if threading.current_thread() is threading.main_thread():
             stop.install()
-    executor = EventsExecutor(context=node.context)
+    executor = events_executor(node.context)
     executor.add_node(node)
     try:
         while node.context.ok() and not stop.is_set():

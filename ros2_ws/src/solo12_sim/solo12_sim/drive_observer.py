@@ -24,8 +24,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.experimental import EventsExecutor
 from solo12_description.sensor_bounds import odom_violation
+from solo12_node_kit.executor import events_executor
 from solo12_node_kit.qos import observer_qos, topic_qos
 from std_msgs.msg import String
 
@@ -39,7 +39,7 @@ class DriveObserver:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = events_executor(self.context)
         self.executor.add_node(self.node)
         self.odom: list[tuple[float, float, float]] = []  # (monotonic s, x m, y m) in odom
         self.cmd_vel: list[tuple[float, float, float, float]] = []  # (s, vx, vy, yaw rate)

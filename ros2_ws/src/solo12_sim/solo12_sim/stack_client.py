@@ -31,11 +31,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import Image, JointState
 from solo12_description import constants as C
 from solo12_description.orientation import roll_pitch_yaw
 from solo12_description.sensor_bounds import heights_violation, odom_violation
+from solo12_node_kit.executor import events_executor
 from solo12_node_kit.qos import observer_qos, topic_qos
 from solo12_node_kit.stop_signals import StopSignals
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
@@ -105,7 +105,7 @@ class StackClient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = events_executor(self.context)
         self.executor.add_node(self.node)
         self.base = BaseState()
         self.terrain_class = ""
