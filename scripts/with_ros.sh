@@ -10,4 +10,8 @@ source "$here/ros2_ws/install/setup.bash"
 set -u
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# Fast DDS over loopback UDP only, without its shared-memory transport, which stalls a writer
+# whose reader died (docs/real_robot.md, "DDS transport"). solo12_sim.stack_supervisor's
+# ros_environment sets the same default.
+export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
 exec "$@"

@@ -72,6 +72,12 @@ def test_environment_domain_precedence():
     assert not 1 <= DEFAULT_DOMAIN_ID <= 100  # the tests' range (ros_harness)
 
 
+def test_environment_takes_loopback_udp_unless_the_user_chose_a_transport():
+    assert ros_environment(3, base={})["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
+    chosen = ros_environment(3, base={"FASTDDS_BUILTIN_TRANSPORTS": "SHM"})
+    assert chosen["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM"
+
+
 def test_concurrent_sessions_claim_different_domains(tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
     first, second = DomainClaim(), DomainClaim()

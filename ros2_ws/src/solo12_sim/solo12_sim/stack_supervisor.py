@@ -134,6 +134,11 @@ def executable_path(package: str, executable: str) -> Path:
     return path
 
 
+# Fast DDS's shared-memory transport stalls a writer whose reader died (sim_node's stream paused
+# 331-1006 ms after a bridge kill, 3 of 3 runs; UDPv4 only: 0 of 3): docs/real_robot.md.
+DDS_TRANSPORTS = "UDPv4"
+
+
 def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for the nodes: domain_id if given, else the base's ROS_DOMAIN_ID; localhost discovery.
 
@@ -146,6 +151,8 @@ def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None
         env.setdefault("ROS_DOMAIN_ID", str(DEFAULT_DOMAIN_ID))
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # Loopback UDP without Fast DDS's shared-memory transport (docs/real_robot.md, "DDS transport").
+    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", DDS_TRANSPORTS)
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
