@@ -37,10 +37,12 @@ def test_stack_nodes_in_start_order_with_the_arguments_and_the_sim_watchdogs():
     )
     assert specs[3].params == {**policy_watchdogs, "policy": "/tmp/bundle"}
     # The sim and the height-map sampler must build the same course.
-    assert specs[0].params == {"course": "trench", "gui": False} and specs[1].params == {"course": "trench"}
+    sim_watchdog = {"command_timeout_s": SIM_WATCHDOG_S}
+    assert specs[0].params == {**sim_watchdog, "course": "trench", "gui": False}
+    assert specs[1].params == {"course": "trench"}
     # No arguments: the description's fixed parameters only (the simulation's watchdogs).
     assert {s.executable: s.params for s in stack_nodes()} == {
-        "sim_node": {},
+        "sim_node": sim_watchdog,
         "heightmap_node": {},
         "classifier_node": {},
         "policy_node": policy_watchdogs,

@@ -20,10 +20,14 @@ from dataclasses import dataclass, field
 # set for the real robot, whose loop runs on a dedicated core. On this 2-core VM class a plain
 # Python thread that sleeps 1 ms, with nothing else running, is stalled by the host far beyond
 # them (measured over 30 s: 22 gaps > 50 ms, 6 > 100 ms, max 155 ms), so the hardware figures
-# damp a healthy sim stack every few seconds. The simulated stack therefore runs them with
-# 0.25 s: a dead policy is still damped within ~0.25 s. (sim_node's own command timeout
-# defaults to the same 0.25 s, for the same reason: sim_node.DEFAULT_COMMAND_TIMEOUT_S.)
-SIM_WATCHDOG_S = 0.25
+# damp a healthy sim stack every few seconds. The simulated stack therefore runs them, and
+# sim_node's command timeout, with 0.5 s. It was 0.25 s until fresh-clone `make test` runs
+# showed sim_node's whole output pausing 330-340 ms when a participant joined the walking stack
+# (the drive check's teleop: "joint_states 333 ms old" at the policy, then "joint_targets
+# stale (258 ms old > 250 ms)" at the bridge, the robot down; 4 such pauses logged, the cause
+# not found; issue 14). A dead policy is still damped at once: the session asks the bridge to
+# damp when it sees the exit (61-67 ms measured), the watchdog is the fallback.
+SIM_WATCHDOG_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,13 @@ SIM_STACK: tuple[StackNode, ...] = (
     #   actuator's command watchdog latches damping (command_acceptance.CommandWatchdog).
     # - description_node (launch only): not essential; robot_description is latched for
     #   visualisation tools, and no node of the control path reads it.
-    StackNode("solo12_sim", "sim_node", takes=("course", "gui"), stop_rank=STOP_ACTUATOR),
+    StackNode(
+        "solo12_sim",
+        "sim_node",
+        {"command_timeout_s": SIM_WATCHDOG_S},
+        takes=("course", "gui"),
+        stop_rank=STOP_ACTUATOR,
+    ),
     StackNode("solo12_terrain_classifier", "heightmap_node", takes=("course",), essential=False),
     StackNode("solo12_terrain_classifier", "classifier_node", essential=False),
     StackNode(
