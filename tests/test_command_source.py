@@ -56,8 +56,12 @@ STAND = JointCommand.position(C.NOMINAL_JOINT_POS, C.STANDUP_KP_NM_PER_RAD, C.ST
 @pytest.mark.ros
 def test_sim_node_refuses_joint_commands_while_a_foreign_publisher_exists(domain_id):
     bridge = ProbeNode(domain_id, name="pd_bridge")  # stands in for pd_bridge_node
+    # The intruder's node is built now: building a participant blocks this thread (and so the
+    # bridge's timer) for 0.1-0.3 s, which later would be a silence the 0.25 s command
+    # timeout latches on before any refusal. Only its publisher, created later, is foreign.
     intruder = None
     try:
+        intruder = ProbeNode(domain_id, name="intruder")
         diagnostics: list[DiagnosticArray] = []
         bridge.node.create_subscription(DiagnosticArray, "diagnostics", diagnostics.append, 10)
 
@@ -84,7 +88,6 @@ def test_sim_node_refuses_joint_commands_while_a_foreign_publisher_exists(domain
             # At most the bridge's first commands, sent before its node was known: none foreign.
             assert "foreign" not in sim.output(), sim.output()
 
-            intruder = ProbeNode(domain_id, name="intruder")
             foreign["pub"] = intruder.node.create_publisher(JointTrajectory, "joint_commands", 1)
             refused = "foreign publisher on joint_commands: /intruder"
             assert bridge.spin_until(lambda: refused in sim.output(), 10.0), sim.output()
