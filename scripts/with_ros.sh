@@ -11,7 +11,7 @@ set -u
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # Fast DDS over loopback UDP only, without its shared-memory transport, which stalls a writer
-# whose reader died (docs/real_robot.md, "DDS transport"). solo12_sim.stack_supervisor's
+# whose reader died or froze (docs/real_robot.md, "DDS transport"). solo12_sim.stack_supervisor's
 # ros_environment sets the same default.
 export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
 exec "$@"

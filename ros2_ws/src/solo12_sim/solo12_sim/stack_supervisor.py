@@ -134,8 +134,9 @@ def executable_path(package: str, executable: str) -> Path:
     return path
 
 
-# Fast DDS's shared-memory transport stalls a writer whose reader died (sim_node's stream paused
-# 331-1006 ms after a bridge kill, 3 of 3 runs; UDPv4 only: 0 of 3): docs/real_robot.md.
+# Fast DDS's shared-memory transport stalls a writer whose reader died or froze (sim_node's
+# stream paused 331-1006 ms after a bridge kill, 3 of 3 runs, and 1002 ms when the drive check
+# froze the teleop; UDPv4 only: 0 of 3 each): docs/real_robot.md, "DDS transport".
 DDS_TRANSPORTS = "UDPv4"
 
 
