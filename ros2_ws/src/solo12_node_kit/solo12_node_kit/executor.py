@@ -31,6 +31,7 @@ down under a running constructor); rclpy installs none of its own.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import time
@@ -70,15 +71,18 @@ def events_executor(context: rclpy.Context) -> Executor:
     EventsExecutor() enables faulthandler on sys.stderr, which raises io.UnsupportedOperation
     when stderr has been replaced by a stream without a file descriptor (pytest's capsys, an
     embedding application); the process's own stderr (sys.__stderr__) takes the dumps then."""
+    if _has_descriptor(sys.stderr):
+        return EventsExecutor(context=context)
+    with contextlib.redirect_stderr(sys.__stderr__):
+        return EventsExecutor(context=context)
+
+
+def _has_descriptor(stream) -> bool:
     try:
-        sys.stderr.fileno()
+        stream.fileno()
     except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is an OSError
-        replaced, sys.stderr = sys.stderr, sys.__stderr__
-        try:
-            return EventsExecutor(context=context)
-        finally:
-            sys.stderr = replaced
-    return EventsExecutor(context=context)
+        return False
+    return True
 
 
 def spin_until_shutdown(
