@@ -136,3 +136,73 @@ def test_phase_lock_shifts_deadlines_by_a_clamped_fraction():
     # Deadlines: 0.01; then +10 ms - 0.2 * 0.2 ms = 0.01996; - 0.1 ms (clamped) -> 0.02986;
     # + 0.1 ms (clamped) -> 0.03996; None: no shift -> 0.04996.
     assert starts == pytest.approx([0.01, 0.01996, 0.02986, 0.03996, 0.04996])
+
+
+def _fake_input_wait(loop: RateLoop, clock: dict[str, float], arrivals_after_s: list[float | None]):
+    """Replace the loop's wait for notify(): the n-th wait sees an input arrive after
+    arrivals_after_s[n] (None: none within max_wait_s), advancing the fake clock as it goes."""
+    arrivals = iter(arrivals_after_s)
+
+    def wait(timeout: float) -> bool:
+        after = next(arrivals)
+        if after is None or after > timeout:
+            clock["t"] += timeout
+            return False
+        clock["t"] += after
+        return True
+
+    loop._input_arrived.wait = wait
+
+
+def test_input_trigger_waits_for_a_late_input_at_most_max_wait():
+    clock = {"t": 0.0}
+    starts: list[float] = []
+    fresh = iter([True, False, False, True])  # ready() at the four deadlines
+    loop = RateLoop(
+        0.01, lambda now: None, clock=lambda: clock["t"], ready=lambda now: next(fresh), max_wait_s=0.001
+    )
+
+    def step(now: float) -> None:
+        starts.append(now)
+        if len(starts) == 4:
+            loop.stop()
+
+    loop._step = step
+    # Tick 2: the input comes 0.3 ms after the deadline; tick 3: none within the 1 ms bound.
+    _fake_input_wait(loop, clock, [0.0003, None])
+    _run_on_fake_clock(loop, clock)
+    assert starts == pytest.approx([0.01, 0.0203, 0.031, 0.04])  # the grid itself does not move
+    assert loop.waited_ticks == 2 and loop.wait_timeouts == 1
+    assert list(loop.wait_ms.values()) == pytest.approx([0.3, 1.0])
+    # Periods 10, 10.3, 10.7, 9 ms: a wait costs the period at most max_wait_s either side.
+    assert loop.period_error_ms.summary().max == pytest.approx(1.0)
+
+
+def test_phase_lock_counts_from_the_deadline_after_a_wait():
+    # The step measures its phase at its start; after a wait the grid's phase is earlier by the
+    # wait. A step that finds itself exactly in phase after waiting 0.5 ms must still move the
+    # grid later (by the clamped 0.1 ms), or the grid would settle where every tick waits.
+    clock = {"t": 0.0}
+    starts: list[float] = []
+    fresh = iter([False, True, True])
+    loop = RateLoop(
+        0.01, lambda now: None, clock=lambda: clock["t"], ready=lambda now: next(fresh), max_wait_s=0.001
+    )
+
+    def step(now: float):
+        starts.append(now)
+        if len(starts) == 3:
+            loop.stop()
+        return 0.0
+
+    loop._step = step
+    _fake_input_wait(loop, clock, [0.0005])
+    _run_on_fake_clock(loop, clock)
+    # Deadline 0.01, tick after the 0.5 ms wait; error 0 - 0.5 ms -> shift -0.1 ms (clamped):
+    # next deadline 0.0201; then in phase, no shift.
+    assert starts == pytest.approx([0.0105, 0.0201, 0.0301])
+
+
+def test_max_wait_must_be_shorter_than_the_period():
+    with pytest.raises(ValueError, match="max_wait_s"):
+        RateLoop(0.01, lambda now: None, ready=lambda now: True, max_wait_s=0.01)

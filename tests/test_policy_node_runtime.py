@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from solo12_description import constants as C
 from solo12_policy import obs_spec
-from solo12_policy.policy_runtime import InputRejected, PolicyRuntime
+from solo12_policy.policy_runtime import JOINT_PHASE_TARGET_S, InputRejected, PolicyRuntime
 
 CLIP = 10.0  # the training env's bound on the raw action (EnvConfig.clip_actions)
 
@@ -211,11 +211,24 @@ def test_phase_error_wraps_into_half_a_joint_period():
     for k in range(5):  # joint states every 2 ms
         rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=k, now_s=0.002 * k)
     assert rt.joint_period_s == pytest.approx(0.002)
-    # Target 0.2 ms after an arrival: age 0.5 ms -> 0.3 ms late; age 1.9 ms -> the next arrival is
-    # 0.1 ms away, i.e. 0.3 ms early (-0.3 ms); age 5 ms (a message lost twice over) -> None.
-    assert rt.phase_error_s(0.0005) == pytest.approx(0.0003)
-    assert rt.phase_error_s(0.0019) == pytest.approx(-0.0003)
+    assert JOINT_PHASE_TARGET_S == pytest.approx(0.0005)
+    # Target 0.5 ms after an arrival: age 0.8 ms -> 0.3 ms late; age 1.9 ms -> the next arrival is
+    # 0.1 ms away, i.e. 0.6 ms early (-0.6 ms); age 5 ms (a message lost twice over) -> None.
+    assert rt.phase_error_s(0.0008) == pytest.approx(0.0003)
+    assert rt.phase_error_s(0.0019) == pytest.approx(-0.0006)
     assert rt.phase_error_s(0.005) is None
+
+
+def test_a_joint_state_older_than_half_its_period_is_not_fresh():
+    # The loop's input trigger asks this at each deadline: not fresh -> wait briefly for the next.
+    rt = PolicyRuntime(RecordingPolicy(np.zeros(12)), obs_spec.BASELINE_OBS_TERMS, action_clip=CLIP)
+    assert rt.joint_state_fresh(0.0)  # nothing received: nothing to wait for
+    rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=0, now_s=0.0)
+    assert rt.joint_state_fresh(0.004)  # no period known yet
+    for k in range(1, 5):  # joint states every 5 ms (the sim's 200 Hz)
+        rt.on_joint_state(C.JOINT_NAMES, C.NOMINAL_JOINT_POS, np.zeros(12), stamp=k, now_s=0.005 * k)
+    assert rt.joint_state_fresh(0.020 + 0.0024)
+    assert not rt.joint_state_fresh(0.020 + 0.0026)
 
 
 def test_actions_are_clipped_as_in_training():

@@ -23,6 +23,14 @@ uses arrived). The next deadline then moves by -gain x error, clamped to
 into phase with the sensor stream without ever making one period visibly short
 or long. Returning None leaves the grid alone.
 
+Input trigger (optional, `ready` and `max_wait_s`): at a deadline the loop asks
+`ready(now_s)` whether the input the step uses is fresh; if not, it waits for
+`notify()` (the input's callback calls it when a new sample is stored) at most
+`max_wait_s`, then ticks. The tick then comes right after a late sample rather
+than just before it, so the step's input is fresh without the grid ever moving
+by more than max_wait_s; a sample later than that leaves the tick on the grid
+with the older input (`waited_ticks`, `wait_timeouts`, `wait_ms`).
+
 If a tick is late by more than `max_lag_periods` periods (default 1: the machine
 stalled), the missed ticks are dropped rather than run in a burst (`skipped_ticks`,
 `schedule_resets`): a burst of policy steps would send the bridge stale-looking
@@ -61,9 +69,13 @@ class RateLoop:
         realtime_priority: int = 0,
         max_lag_periods: float = 1.0,
         on_stop: Callable[[BaseException | None], None] | None = None,
+        ready: Callable[[float], bool] | None = None,
+        max_wait_s: float = 0.0,
     ) -> None:
         if not period_s > 0.0:
             raise ValueError(f"period must be > 0 s, got {period_s}")
+        if not 0.0 <= max_wait_s < period_s:
+            raise ValueError(f"max_wait_s must be in [0, period), got {max_wait_s}")
         if not max_lag_periods >= 1.0:
             raise ValueError(f"max_lag_periods must be >= 1, got {max_lag_periods}")
         self.period_s = float(period_s)
@@ -76,6 +88,12 @@ class RateLoop:
         self.lateness_ms = RollingStats(stats_capacity)  # wake time - deadline
         self.max_lag_s = float(max_lag_periods) * self.period_s
         self._on_stop = on_stop
+        self._ready = ready
+        self.max_wait_s = float(max_wait_s)
+        self._input_arrived = threading.Event()
+        self.wait_ms = RollingStats(stats_capacity)  # per waited tick: deadline -> input arrived
+        self.waited_ticks = 0
+        self.wait_timeouts = 0  # waited max_wait_s and ticked with the older input
         self.skipped_ticks = 0
         self.schedule_resets = 0  # times more than max_lag_s behind: the missed ticks dropped
         self.ticks = 0
@@ -95,6 +113,24 @@ class RateLoop:
             return
         self.realtime_error = set_thread_fifo(self.realtime_priority)
         self.realtime = not self.realtime_error
+
+    def notify(self) -> None:
+        """A new input sample is stored (any thread): a tick waiting for one goes now."""
+        self._input_arrived.set()
+
+    def _wait_for_input(self) -> float:
+        """Wait for a fresh input at most max_wait_s; returns the time waited (s)."""
+        # Clear before asking: a sample stored between the question and the wait sets the event.
+        self._input_arrived.clear()
+        waited_from = self._clock()
+        if self._ready(waited_from):
+            return 0.0
+        self.waited_ticks += 1
+        if not self._input_arrived.wait(self.max_wait_s):
+            self.wait_timeouts += 1
+        waited_s = self._clock() - waited_from
+        self.wait_ms.add(waited_s * 1e3)
+        return waited_s
 
     def stop(self, timeout_s: float = 1.0) -> None:
         self._stop.set()
@@ -120,6 +156,9 @@ class RateLoop:
             delay = deadline - self._clock()
             if delay > 0.0 and self._stop.wait(delay):
                 break
+            waited_s = 0.0
+            if self._ready is not None and self.max_wait_s > 0.0:
+                waited_s = self._wait_for_input()
             start = self._clock()
             if last_start is not None:
                 period = start - last_start
@@ -136,6 +175,9 @@ class RateLoop:
             self.ticks += 1
             deadline += self.period_s
             if phase_error_s is not None and phase_error_s == phase_error_s:  # not NaN
+                # The step measured its phase at `start`; the grid's is `waited_s` earlier. Without
+                # this the grid would settle max_wait_s before the input, every tick waiting for it.
+                phase_error_s -= waited_s
                 shift = max(
                     -self.MAX_PHASE_SHIFT_S, min(self.MAX_PHASE_SHIFT_S, self.PHASE_GAIN * phase_error_s)
                 )

@@ -16,3 +16,26 @@ def set_thread_fifo(priority: int) -> str:
         return ""
     except (AttributeError, OSError, ValueError) as error:
         return str(error) or type(error).__name__
+
+
+def raise_other_threads_fifo(priority: int) -> str:
+    """SCHED_FIFO at `priority` for every thread of this process that is still at normal scheduling
+    (threads already real time keep theirs); '' on success, else the first refusal (Linux).
+
+    For the threads a library starts and does not expose, the middleware's message reception
+    among them: they hand the control loop its input, so they must not wait behind ordinary load.
+    """
+    try:
+        tids = [int(tid) for tid in os.listdir("/proc/self/task")]
+    except OSError as error:
+        return str(error)
+    for tid in tids:
+        try:
+            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                continue
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(int(priority)))
+        except ProcessLookupError:
+            continue  # the thread ended meanwhile
+        except (AttributeError, OSError, ValueError) as error:
+            return str(error) or type(error).__name__
+    return ""

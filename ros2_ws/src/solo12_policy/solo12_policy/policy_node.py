@@ -6,12 +6,16 @@ stamp of the joint state used) and diagnostics at 1 Hz. The logic is in
 policy_runtime (ROS-free); this file adapts messages and time.
 
 Timing: a dedicated thread paced by absolute deadlines (rate_loop.RateLoop)
-runs the policy; the executor thread only stores incoming messages. Targets are
+runs the policy; the executor thread only stores incoming messages. The grid locks 0.5 ms
+behind the joint-state stream, and a tick whose state is older than half the stream's period
+waits for the next one at most joint_wait_ms (the loop's input trigger): the state used is
+the freshest, and the latency what the step costs. Targets are
 published only while every input is fresh (see policy_runtime); otherwise
 nothing is published and the bridge's target watchdog damps the robot.
 
 Parameters: policy (bundle dir; empty = the shipped policies/solo12_flat, see
-shipped_policy), the input timeouts, cmd_vel_timeout_s, stats_window_ticks.
+shipped_policy), the input timeouts, cmd_vel_timeout_s, stats_window_ticks, phase_lock,
+joint_wait_ms, realtime_priority.
 A missing, corrupt or mismatched bundle: one log line with the reason, exit code 1.
 """
 
@@ -33,7 +37,7 @@ from solo12_node_kit.loop_stats import RollingStats
 from solo12_node_kit.params import declare_param
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
-from solo12_node_kit.realtime import set_thread_fifo
+from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
 from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 
 from solo12_policy.bundle import BundleError, load_bundle
@@ -72,6 +76,12 @@ class PolicyNode(Node):
         self.phase_lock = p(
             "phase_lock", True, "slide the 100 Hz grid into phase with joint_states (latency)"
         )
+        joint_wait_ms = p(
+            "joint_wait_ms",
+            1.0,
+            "a tick whose joint state is older than half its period waits this long at most for the next "
+            "(latency); 0: ticks strictly on the grid",
+        )
         rt_priority = p(
             "realtime_priority", 20, "SCHED_FIFO priority of the policy loop thread; 0: normal scheduling"
         )
@@ -94,7 +104,12 @@ class PolicyNode(Node):
         )
 
         self.inference_ms = RollingStats(window)
+        # latency = state age at the tick + the step's computation + the publish call
         self.latency_ms = RollingStats(window)  # joint state received -> targets published
+        self.state_age_ms = RollingStats(window)  # joint state received -> tick start
+        self.publish_ms = RollingStats(window)  # the publish call alone (DDS serialise + write)
+        self.joint_gap_ms = RollingStats(2 * window)  # between joint-state callbacks (sim: 200 Hz)
+        self._last_joint_callback_s: float | None = None
         self.rejected = dict.fromkeys(INPUTS, 0)
         self.last_rejection = dict.fromkeys(INPUTS, "")
         self._last_reject_log_s = dict.fromkeys(INPUTS, -float("inf"))
@@ -120,6 +135,8 @@ class PolicyNode(Node):
             stats_capacity=window,
             name="policy_loop",
             realtime_priority=rt_priority,
+            ready=self.runtime.joint_state_fresh,
+            max_wait_s=joint_wait_ms * 1e-3,
         )
         self.loop.start()
         if rt_priority > 0 and not self.loop.realtime:
@@ -131,6 +148,12 @@ class PolicyNode(Node):
             # loaded machine it can be descheduled holding it and stall the real-time loop thread
             # (priority inversion through the GIL). One step below the loop keeps it running.
             set_thread_fifo(rt_priority - 1)
+            if rt_priority > 2:
+                # Fast DDS's own threads (reception, events) hand the joint states to the executor;
+                # at normal priority they wait behind the rest of a loaded machine first.
+                refused = raise_other_threads_fifo(rt_priority - 2)
+                if refused:
+                    self.get_logger().info(f"middleware threads at normal priority: {refused}")
         self.get_logger().info(
             f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
             f"{bundle.obs_size} values, {rate_hz:g} Hz, action clip {bundle.action_clip:g}; "
@@ -149,10 +172,13 @@ class PolicyNode(Node):
             self.get_logger().warn(f"rejected {source}: {reason}")
 
     def _on_joint_state(self, msg: JointState) -> None:
+        now_s = time.monotonic()
+        if self._last_joint_callback_s is not None:
+            self.joint_gap_ms.add((now_s - self._last_joint_callback_s) * 1e3)
+        self._last_joint_callback_s = now_s
         try:
-            self.runtime.on_joint_state(
-                msg.name, msg.position, msg.velocity, msg.header.stamp, time.monotonic()
-            )
+            self.runtime.on_joint_state(msg.name, msg.position, msg.velocity, msg.header.stamp, now_s)
+            self.loop.notify()
         except InputRejected as exc:
             self._reject("joint_states", str(exc))
 
@@ -200,8 +226,12 @@ class PolicyNode(Node):
                 f"no joint_targets published: {result.reason}", throttle_duration_sec=LOG_THROTTLE_S
             )
             return None
+        publish_start_s = time.monotonic()
         self._publish_targets(result)
-        self.latency_ms.add((time.monotonic() - result.joint_received_s) * 1e3)
+        published_s = time.monotonic()
+        self.publish_ms.add((published_s - publish_start_s) * 1e3)
+        self.latency_ms.add((published_s - result.joint_received_s) * 1e3)
+        self.state_age_ms.add((now_s - result.joint_received_s) * 1e3)
         self.inference_ms.add(result.inference_s * 1e3)
         if result.height_map_stale:
             self.height_map_fallbacks += 1
@@ -229,10 +259,16 @@ class PolicyNode(Node):
         values = {"policy": self.policy_dir, "published": str(self.published), "withheld": str(self.withheld)}
         values.update(self.inference_ms.summary().as_dict("inference", "ms"))
         values.update(self.latency_ms.summary().as_dict("latency", "ms"))
+        values.update(self.state_age_ms.summary().as_dict("state_age", "ms"))
+        values.update(self.publish_ms.summary().as_dict("publish", "ms"))
+        values.update(self.joint_gap_ms.summary().as_dict("joint_gap", "ms"))
         values.update(self.loop.period_error_ms.summary().as_dict("period_err", "ms"))
         period = self.loop.period_ms.summary()
         values["loop_hz"] = f"{1e3 / period.mean:.2f}" if period.count else "0"
         values["skipped_ticks"] = str(self.loop.skipped_ticks)
+        values["joint_waited_ticks"] = str(self.loop.waited_ticks)
+        values["joint_wait_timeouts"] = str(self.loop.wait_timeouts)
+        values.update(self.loop.wait_ms.summary().as_dict("joint_wait", "ms"))
         values["realtime"] = str(self.loop.realtime).lower()
         height_age_s = self.runtime.height_map_age_s(time.monotonic())
         values["height_map_age_ms"] = _ms(height_age_s)

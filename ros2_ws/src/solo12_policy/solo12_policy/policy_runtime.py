@@ -47,8 +47,10 @@ IMU_TIMEOUT_S = 0.05
 ODOM_TIMEOUT_S = 0.1
 HEIGHT_MAP_TIMEOUT_S = 0.1
 # Wanted delay between a joint state's arrival and the tick that uses it (s): enough for the
-# executor to have stored it, small against the 2 ms of a 500 Hz stream.
-JOINT_PHASE_TARGET_S = 2e-4
+# executor to have stored it, and margin for the stream's jitter so that few ticks need the loop's
+# input trigger (policy_node joint_wait_ms). `make bench-loop`, training paused: 0.2 ms -> a
+# quarter of the ticks waited, period error p99 1.55 ms; 0.5 ms -> 17 of ~4000, p99 0.60 ms.
+JOINT_PHASE_TARGET_S = 5e-4
 
 
 class InputRejected(ValueError):
@@ -251,6 +253,15 @@ class PolicyRuntime:
             height_map_age_s=height_age,
             phase_error_s=self.phase_error_s(now_s - joint_t),
         )
+
+    def joint_state_fresh(self, now_s: float) -> bool:
+        """Whether the newest joint state is the one a tick at `now_s` should use: younger than half
+        the stream's period. False: the next one is due sooner than this one is old, so a tick that
+        can wait briefly for it (the loop's input trigger) gets a fresher state."""
+        joint, period = self._joint, self.joint_period_s
+        if joint is None or period is None:
+            return True  # nothing to wait for: step() reports a missing input
+        return now_s - joint[3] < 0.5 * period
 
     def phase_error_s(self, joint_age_s: float) -> float | None:
         """Signed distance of this tick from the wanted phase, wrapped into (-P/2, P/2].

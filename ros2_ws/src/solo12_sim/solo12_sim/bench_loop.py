@@ -119,6 +119,20 @@ def main(argv: list[str] | None = None) -> int:
         f"latency joint state received -> targets published (ms): median={diag.get('latency_ms_median')} "
         f"p99={diag.get('latency_ms_p99')} max={diag.get('latency_ms_max')}"
     )
+    for key, label in (
+        ("state_age", "joint state age at the tick"),
+        ("publish", "publish call"),
+        ("joint_gap", "between joint-state callbacks"),
+    ):
+        print(
+            f"{label} (ms): median={diag.get(f'{key}_ms_median')} p99={diag.get(f'{key}_ms_p99')} "
+            f"max={diag.get(f'{key}_ms_max')}"
+        )
+    print(
+        f"input trigger: waited_ticks={diag.get('joint_waited_ticks')} "
+        f"timeouts={diag.get('joint_wait_timeouts')} wait_ms median={diag.get('joint_wait_ms_median')} "
+        f"p99={diag.get('joint_wait_ms_p99')} max={diag.get('joint_wait_ms_max')}"
+    )
     print(
         f"inference (ms): median={diag.get('inference_ms_median')} p99={diag.get('inference_ms_p99')} "
         f"max={diag.get('inference_ms_max')}"

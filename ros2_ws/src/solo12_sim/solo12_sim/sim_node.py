@@ -2,10 +2,14 @@
 
 Physics runs in a dedicated thread in chunks, paced against the wall clock at
 real_time_factor (0: as fast as it can). The thread steps the world up to the
-next publish event, publishes joint_states and imu (joint_state_rate_hz, default
-200, see JOINT_STATE_RATE_HZ) and ground-truth odom (odom_rate_hz, default 100: frame odom -> base_link,
-twist in base_link) on simulated-time deadlines, then sleeps until the wall clock
-catches up. If it falls behind by more than MAX_LAG_S it re-anchors instead of
+next publish event, sleeps until the wall clock reaches that sim time, then
+publishes joint_states and imu (joint_state_rate_hz, default 200, see
+JOINT_STATE_RATE_HZ) and ground-truth odom (odom_rate_hz, default 100: frame odom -> base_link,
+twist in base_link): a sample goes out when it is due, as a sensor's would, so
+the stream's jitter is the thread's wake-up, not the chunk's compute. The thread
+runs at SCHED_FIFO realtime_priority (10, below the policy loop's 20) where allowed
+and paced (real_time_factor > 0).
+If it falls behind by more than MAX_LAG_S it re-anchors instead of
 bursting to catch up, and the real-time factor on diagnostics shows it.
 
 joint_commands (JointTrajectory) go through solo12_pd_bridge.command_acceptance, the
@@ -32,6 +36,7 @@ Only the evaluation reads it (the Table IV scorer's base_contact); no node acts 
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -44,6 +49,7 @@ from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
 from solo12_node_kit.params import declare_param
 from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.realtime import set_thread_fifo
 from solo12_pd_bridge.command_acceptance import (
     LOOP_STALL_S,
     CommandAcceptance,
@@ -60,9 +66,10 @@ from solo12_sim.world import PHYSICS_DT_S, RobotState, SimWorld, WorldConfig
 
 # A multiple of the policy's 100 Hz, so its loop can lock onto the stream (policy_runtime's
 # phase_error_s): at 250 Hz (4 ms) ticks alternate between 0 and 2 ms after an arrival. `make
-# bench-loop` (training paused, stack alone), state received -> targets published: 250 Hz median
-# 2.76 ms, p99 7.2-9.4 ms; 200 Hz median 1.25, p99 7.0; 500 Hz median 1.51, p99 6.1. 200 Hz also
-# costs its readers (bridge, policy) a fifth fewer messages than 250.
+# bench-loop` (training paused, stack alone, samples published after the chunk's compute rather
+# than when due), state received -> targets published: 250 Hz median 2.76 ms, p99 7.2-9.4 ms;
+# 200 Hz median 1.25, p99 7.0; 500 Hz median 1.51, p99 6.1. 200 Hz also costs its readers
+# (bridge, policy) a fifth fewer messages than 250.
 JOINT_STATE_RATE_HZ = 200.0
 MAX_LAG_S = 0.05  # behind the wall clock by more than this: re-anchor rather than burst
 REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
@@ -71,6 +78,10 @@ REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
 # other stacks, the bridge's commands reached 119 and 163 ms old (two 60 s runs, sim stalls not
 # counted). So the sim stack's watchdog figure (stack_session: 0.25 s for the bridge's own).
 DEFAULT_COMMAND_TIMEOUT_S = 0.25
+PHYSICS_RT_PRIORITY = 10
+# The physics thread needs the GIL back within a fraction of a 5 ms publish period while the
+# executor thread runs callbacks; CPython's default switch interval is 5 ms.
+GIL_SWITCH_INTERVAL_S = 0.0005
 
 
 class SimNode(Node):
@@ -98,6 +109,11 @@ class SimNode(Node):
             "pd_bridge",
             "the only node whose joint_commands are executed (relative: in this node's namespace); "
             "'' accepts any publisher",
+        )
+        self._rt_priority = self._param(
+            "realtime_priority",
+            PHYSICS_RT_PRIORITY,
+            "SCHED_FIFO priority of the physics thread (below the policy loop's 20); 0: normal scheduling",
         )
         if not self._rtf >= 0.0:
             raise ValueError(f"real_time_factor must be >= 0, got {self._rtf}")
@@ -146,6 +162,8 @@ class SimNode(Node):
         self._running = True
         self._physics_error: str | None = None
         self._anchor = (time.monotonic(), 0)  # (wall s, sim step) the pacing counts from; under _world_lock
+        self._realtime_error = "off"
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         self._thread = threading.Thread(target=self._physics_loop, name="physics", daemon=True)
         self._thread.start()
         start_pos, _ = self._world.start_pose()
@@ -162,6 +180,9 @@ class SimNode(Node):
     # ----- physics thread
 
     def _physics_loop(self) -> None:
+        # Only when paced: at real_time_factor 0 the thread never sleeps and would hold a core.
+        if self._rt_priority > 0 and self._rtf > 0.0:
+            self._realtime_error = set_thread_fifo(self._rt_priority)
         try:
             self._run_physics()
         except Exception as error:  # noqa: BLE001 - report any failure once and end the node
@@ -190,6 +211,10 @@ class SimNode(Node):
             self._fallen = state.fallen
             if tripped:
                 self.get_logger().error(f"joints damping (latched until sim/reset): {self._damping_reason}")
+            # Publish when the wall clock reaches the state's sim time, as a sensor reports when it
+            # measures: the stream's timing is then the thread's wake-up, not the chunk's compute.
+            if self._rtf > 0.0:
+                self._pace(anchor, target)
             if state.base_contact != self._base_contact:
                 self._base_contact = state.base_contact
                 self._contact_pub.publish(Bool(data=state.base_contact))
@@ -198,8 +223,6 @@ class SimNode(Node):
                 self._publish_sensors(state, stamp)
             if target % self._odom_every == 0:
                 self._publish_odom(state, stamp)
-            if self._rtf > 0.0:
-                self._pace(anchor, target)
 
     def _pace(self, anchor: tuple[float, int], step: int) -> None:
         """Sleep until the wall clock reaches `step`; re-anchor when too far behind to catch up."""
@@ -290,6 +313,8 @@ class SimNode(Node):
         values = {
             **{k: f"{v:.3f}" if isinstance(v, float) else str(v) for k, v in snapshot.items()},
             "target_real_time_factor": f"{self._rtf:g}",
+            # 'true', 'off' (realtime_priority 0) or why SCHED_FIFO was refused
+            "physics_realtime": self._realtime_error or "true",
             "commands_received": str(self._commands_received),
             **self._acceptance.diagnostic_values(),
             "actuator": "damping" if self._watchdog.tripped else "passive" if watchdog_passive else "active",
