@@ -196,6 +196,8 @@ class PdBridgeNode(Node):
         status.level = DiagnosticStatus.WARN if state is State.DAMPING else DiagnosticStatus.OK
         status.message = state.value
         values = {"state": state.value, "last_fault": self._safety.last_fault or "", **rates}
+        for source, age_s in self._safety.take_input_age_max_s().items():
+            values[f"{source}_age_max_ms"] = f"{1e3 * age_s:.1f}"  # the watchdogs' margin
         for source, count in self._safety.rejected_counts.items():
             values[f"{source}_rejected"] = str(count)
             values[f"{source}_last_rejection"] = self._safety.last_rejection.get(source, "")

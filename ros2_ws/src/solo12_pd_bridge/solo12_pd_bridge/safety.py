@@ -152,6 +152,7 @@ class SafetyStateMachine:
         self._standup_from: np.ndarray = C.NOMINAL_JOINT_POS.copy()
         self._standup_start_s = 0.0
         self._previous_step_s: float | None = None
+        self._input_age_max_s: dict[str, float] = {}  # see take_input_age_max_s
 
     @property
     def state(self) -> State:
@@ -286,6 +287,7 @@ class SafetyStateMachine:
         previous_s, self._previous_step_s = self._previous_step_s, now_s
         late_s = 0.0 if previous_s is None else max(0.0, now_s - previous_s - self.config.step_period_s)
         if self._state in ACTIVE_STATES:
+            self._note_input_ages(now_s)
             fault = self._fault(now_s, late_s)
             if fault is not None:
                 self.last_fault = fault
@@ -360,6 +362,21 @@ class SafetyStateMachine:
         if max(abs(roll), abs(pitch)) > cfg.tilt_limit_rad:
             return f"tilt: roll {roll:+.2f} rad, pitch {pitch:+.2f} rad beyond {cfg.tilt_limit_rad:.2f} rad"
         return None
+
+    def _note_input_ages(self, now_s: float) -> None:
+        # How close the watchdogs came: the oldest each input was at a step that watched it.
+        ages = {"joint_states": self._joint_state_time_s, "imu": self._imu_time_s}
+        if self._state is State.WALKING:
+            ages["joint_targets"] = self._target_time_s
+        for source, stamp_s in ages.items():
+            age = self._age_s(stamp_s, now_s)
+            if math.isfinite(age):
+                self._input_age_max_s[source] = max(self._input_age_max_s.get(source, 0.0), age)
+
+    def take_input_age_max_s(self) -> dict[str, float]:
+        """Per watched input, its largest age (s) at a watchdog step since the last call."""
+        ages, self._input_age_max_s = self._input_age_max_s, {}
+        return ages
 
     def _with_rejection(self, reason: str, source: str) -> str:
         last = self._rejected_since_accept.get(source)

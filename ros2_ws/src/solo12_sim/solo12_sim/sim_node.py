@@ -238,6 +238,7 @@ class SimNode(Node):
             self._stats.lag_events += 1
 
     def _publish_sensors(self, state: RobotState, stamp) -> None:
+        start_s = time.monotonic()
         js = self._js_msg
         js.header.stamp = stamp
         js.position = state.joint_pos_rad.tolist()
@@ -251,7 +252,7 @@ class SimNode(Node):
         w.x, w.y, w.z = state.imu_gyro_rad_s.tolist()
         a.x, a.y, a.z = state.imu_accel_m_s2.tolist()
         self._imu_pub.publish(imu)
-        self._stats.sensor_msgs += 1
+        self._stats.add_sensor_publish(start_s, time.monotonic())
 
     def _publish_odom(self, state: RobotState, stamp) -> None:
         odom = self._odom_msg
@@ -359,6 +360,19 @@ class _Stats:
         self.sensor_msgs = 0
         self.odom_msgs = 0
         self.lag_events = 0
+        # Where a pause of the sensor stream comes from: the publish call itself (DDS) or the thread
+        # not running (scheduling, GIL). Maxima over the window, ms.
+        self.publish_max_s = 0.0
+        self.sensor_gap_max_s = 0.0
+        self._last_sensor_wall_s: float | None = None
+
+    def add_sensor_publish(self, start_s: float, end_s: float) -> None:
+        with self._lock:
+            self.sensor_msgs += 1
+            self.publish_max_s = max(self.publish_max_s, end_s - start_s)
+            if self._last_sensor_wall_s is not None:
+                self.sensor_gap_max_s = max(self.sensor_gap_max_s, start_s - self._last_sensor_wall_s)
+            self._last_sensor_wall_s = start_s
 
     def add_steps(self, n: int, seconds: float) -> None:
         with self._lock:
@@ -376,7 +390,10 @@ class _Stats:
                 "imu_hz": self.sensor_msgs / wall_s,
                 "odom_hz": self.odom_msgs / wall_s,
                 "lag_events": self.lag_events,
+                "sensor_publish_max_ms": 1e3 * self.publish_max_s,
+                "sensor_gap_max_ms": 1e3 * self.sensor_gap_max_s,
             }
+            self.publish_max_s = self.sensor_gap_max_s = 0.0
             self._since_wall_s = now_s
             self.steps, self.step_time_s, self.sensor_msgs, self.odom_msgs, self.lag_events = 0, 0.0, 0, 0, 0
         return result

@@ -90,6 +90,12 @@ class Watch:
     non_finite_joint_targets: int = 0
     bridge_states: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
+    # Every diagnostics status as it came, (arrival s, status name, key/values), the last
+    # ARRIVALS_KEPT: per-second maxima the nodes report (the sim's sensor gaps, the bridge's input
+    # ages) over a phase of a run.
+    diagnostics_history: deque[tuple[float, str, dict[str, str]]] = field(
+        default_factory=lambda: deque(maxlen=ARRIVALS_KEPT)
+    )
     ignored: dict[str, int] = field(default_factory=dict)  # topic -> messages not believed (see module doc)
 
 
@@ -186,7 +192,9 @@ class StackClient:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            self.watch.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
+            values = {kv.key: kv.value for kv in status.values}
+            self.watch.diagnostics[status.name] = values
+            self.watch.diagnostics_history.append((time.monotonic(), status.name, values))
 
     def _on_height_map(self, msg: Image) -> None:
         self.watch.height_map_times_s.append(time.monotonic())
@@ -253,6 +261,19 @@ class StackClient:
         now = time.monotonic()
         recent = [t for t in self.watch.joint_target_times_s[-400:] if now - t <= window_s]
         return len(recent) / window_s
+
+    def diagnostics_max(self, status_name: str, key: str, since_s: float) -> float:
+        """The largest numeric `key` of `status_name`'s diagnostics received since `since_s`
+        (monotonic s); nan if none."""
+        found = []
+        for at_s, name, values in self.watch.diagnostics_history:
+            if at_s > since_s and name == status_name:
+                try:
+                    found.append(float(values[key]))
+                except (KeyError, ValueError):
+                    continue
+        finite = [v for v in found if math.isfinite(v)]
+        return max(finite) if finite else math.nan
 
     def policy_diagnostics(self) -> dict[str, str]:
         for name, values in self.watch.diagnostics.items():

@@ -35,12 +35,20 @@ Stalls of a stream, as this process receives it: onlooker_odom_gap_ms, the longe
 the sim's odom (100 Hz) during phase 3 (a discovery stall in sim_node shows here before it trips a
 watchdog); kill_height_map_gap_ms, the longest time without a height map (50 Hz) in the 1.5 s
 after the classifier's kill (heightmap_node writes to the dead reader: a dying-peer stall).
+Where a phase-3 stall is, from the nodes' own per-second maxima on /diagnostics:
+onlooker_sim_gap_ms, the sim's largest gap between two joint_states publications (a pause in
+the sim itself), and onlooker_bridge_input_age_ms, the oldest joint_states, imu or joint_targets
+at a bridge watchdog step (the margin those watchdogs had), and onlooker_policy_publish_ms,
+the policy loop's longest joint_targets publish call (a write blocked by discovery). A gap
+here larger than all of them is this process's own (it runs at normal priority beside the
+onlookers' start-up).
 Last line:
 
     falls=... watchdog_trips=... nonfinite_commands=... hostile_dampings=... kill_to_damping_ms=...
     non_essential_kill_walk_m=... onlooker_joins=... onlooker_odom_gap_ms=...
-    kill_height_map_gap_ms=... rej_sim_<kind>=... rej_bridge_<input>=...
-    rej_policy_<input>=... duration_s=...
+    onlooker_sim_gap_ms=... onlooker_bridge_input_age_ms=... onlooker_policy_publish_ms=...
+    kill_height_map_gap_ms=...
+    rej_sim_<kind>=... rej_bridge_<input>=... rej_policy_<input>=... duration_s=...
 
 Exit code 0 when it ran to the end (whatever the figures), 1 when the stack failed to come
 up or failed in a way the phases do not expect, 2 for bad arguments.
@@ -391,9 +399,22 @@ def main(argv: list[str] | None = None) -> int:
         trips = s.dampings_since(seen)
         s.falls += trips
         onlooker_odom_gap_ms = largest_gap_ms(c.watch.odom_times_s, started_s, time.monotonic())
+        c.spin_for(1.1)  # the nodes' diagnostics of the phase's last second
+        sim_gap_ms = c.diagnostics_max("sim", "sensor_gap_max_ms", started_s)
+        sim_publish_ms = c.diagnostics_max("sim", "sensor_publish_max_ms", started_s)
+        bridge_ages_ms = {
+            source: c.diagnostics_max("pd_bridge", f"{source}_age_max_ms", started_s)
+            for source in ("joint_states", "imu", "joint_targets")
+        }
+        bridge_age_ms = max((v for v in bridge_ages_ms.values() if math.isfinite(v)), default=math.nan)
+        policy_publish_ms = c.diagnostics_max("policy_node: loop", "publish_ms_max", started_s)
         print(
             f"phase onlookers: joins={joins}/{args.onlookers} watchdog_trips={trips} "
-            f"largest odom gap {onlooker_odom_gap_ms:.0f} ms "
+            f"largest odom gap here {onlooker_odom_gap_ms:.0f} ms; the sim's own joint_states gap "
+            f"{sim_gap_ms:.0f} ms (publish call {sim_publish_ms:.1f} ms); "
+            "oldest input at the bridge's watchdogs "
+            + ", ".join(f"{k} {v:.0f} ms" for k, v in bridge_ages_ms.items())
+            + f"; the policy loop's longest publish call {policy_publish_ms:.1f} ms "
             f"bridge={c.bridge_state} reason: {session.last_bridge_fault() if trips else '-'}",
             flush=True,
         )
@@ -439,6 +460,9 @@ def main(argv: list[str] | None = None) -> int:
             "non_essential_kill_walk_m": f"{walk_m:.2f}",
             "onlooker_joins": joins,
             "onlooker_odom_gap_ms": f"{onlooker_odom_gap_ms:.0f}",
+            "onlooker_sim_gap_ms": f"{sim_gap_ms:.0f}",
+            "onlooker_bridge_input_age_ms": f"{bridge_age_ms:.0f}",
+            "onlooker_policy_publish_ms": f"{policy_publish_ms:.1f}",
             "kill_height_map_gap_ms": f"{kill_height_map_gap_ms:.0f}",
             **rejected,
         }
