@@ -7,10 +7,7 @@ fix, and exits with code 1 (no robot, no interface, no permission, drivers not
 ready, calibration failed). Then a dedicated thread (solo12_node_kit.rate_loop,
 the policy loop's RateLoop) runs HardwareLoop.step() at 1 kHz (sleeping until
 each cycle's deadline; more than 10 cycles behind, it restarts the schedule
-rather than bursting) and hands every few cycles' measurement to a publisher
-thread (solo12_node_kit.publish_handoff: a DDS write that blocks, as Fast DDS's
-do while a new reader is matched, never holds up the loop), which publishes
-joint_states and imu
+rather than bursting) and publishes joint_states and imu
 (and odom when the adapter has a ground truth: with PyBullet; on the real robot
 odom comes from an estimator or motion capture, not from this node); the ROS
 thread (solo12_node_kit.executor, like every node) takes joint_commands
@@ -31,7 +28,6 @@ then carry the simulation's real-time factor and the time it dropped.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -40,7 +36,6 @@ from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
 from solo12_node_kit.params import ParameterError, declare_param
-from solo12_node_kit.publish_handoff import PublishHandoff
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
 from solo12_node_kit.realtime import set_thread_fifo
@@ -110,7 +105,6 @@ class HardwareNode(Node):
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
         self._cycles: RateLoop | None = None  # the thread that steps self.loop
-        self._sensor_handoff: PublishHandoff[SensorSample] | None = None  # the thread that publishes
         self._cycle = 0
         self._stopping = False  # shutdown() asked the loop thread to end
         self._published_state = ""
@@ -175,13 +169,6 @@ class HardwareNode(Node):
         )
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_state()
-        self._sensor_handoff = PublishHandoff(
-            self._publish_sensors,
-            name="hardware_publisher",
-            realtime_priority=max(0, self._rt_priority - 2),  # below the loop and the ROS thread
-            on_error=self._on_publisher_failed,
-        )
-        self._sensor_handoff.start()
         self._cycles = RateLoop(
             self._cycle_s,
             self._run_cycle,
@@ -222,19 +209,12 @@ class HardwareNode(Node):
         """One control cycle (the loop thread): step the hardware, publish the sensors every few."""
         output = self.loop.step(now_s)
         cycle, self._cycle = self._cycle, self._cycle + 1
-        if cycle % self._publish_every == 0 and self._sensor_handoff is not None:
-            # Stamp and ground truth here, in the cycle they belong to; the publishing is elsewhere.
-            odom_due = self._odom_pub is not None and cycle % self._odom_every == 0
-            truth = self.adapter.ground_truth() if odom_due else None
-            self._sensor_handoff.offer(SensorSample(output, self.get_clock().now().to_msg(), truth))
-
-    def _on_publisher_failed(self, error: BaseException) -> None:
-        """The publisher thread's publish raised: unless Ctrl-C tore the context down, end the node
-        (the loop damps on its way out, as after its own failure)."""
-        if self.context.ok() and not self._stopping:
-            self._loop_error = f"publishing sensors: {type(error).__name__}: {error}"
-            self.get_logger().fatal(self._loop_error)
-            rclpy.try_shutdown(context=self.context)
+        if cycle % self._publish_every == 0 and self.context.ok():
+            try:
+                self._publish_sensors(output, odom=cycle % self._odom_every == 0)
+            except Exception:
+                if self.context.ok():  # a real failure, not Ctrl-C tearing the context down
+                    raise
 
     def _on_loop_stopped(self, error: BaseException | None) -> None:
         """After the last cycle, in the loop thread: damp; a failed cycle also ends the node."""
@@ -255,12 +235,8 @@ class HardwareNode(Node):
         except Exception as error:  # noqa: BLE001 - the adapter itself failed: its drivers time out
             self.get_logger().error(f"could not damp on the way out: {error}")
 
-    # ---- the publisher thread ----------------------------------------------------------
-
-    def _publish_sensors(self, sample: SensorSample) -> None:
-        if not self.context.ok():
-            return  # shutting down: the publishers are going away
-        output, stamp = sample.output, sample.stamp
+    def _publish_sensors(self, output: LoopOutput, odom: bool) -> None:
+        stamp = self.get_clock().now().to_msg()
         joints = self._joint_msg
         joints.header.stamp = stamp
         joints.position = output.joint_positions_rad.tolist()
@@ -278,10 +254,11 @@ class HardwareNode(Node):
             float(v) for v in a
         )
         self._imu_pub.publish(imu)
-        if sample.truth is not None and self._odom_pub is not None:
-            self._publish_odom(sample.truth, stamp)
+        if odom and self._odom_pub is not None:
+            self._publish_odom(stamp)
 
-    def _publish_odom(self, truth, stamp) -> None:
+    def _publish_odom(self, stamp) -> None:
+        truth = self.adapter.ground_truth()
         odom = self._odom_msg
         odom.header.stamp = stamp
         pose, twist = odom.pose.pose, odom.twist.twist
@@ -345,24 +322,12 @@ class HardwareNode(Node):
             "commands_ignored": str(loop.commands_ignored),
             **loop.acceptance.diagnostic_values(),
             "command_age_max_ms": f"{1e3 * loop.watchdog.take_max_age_s():.1f}",
-            **self._publisher_values(),
             **self._physics_values(),
         }
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(msg)
-
-    def _publisher_values(self) -> dict[str, str]:
-        handoff = self._sensor_handoff
-        if handoff is None:
-            return {}
-        return {
-            "sensor_publish_max_ms": f"{1e3 * handoff.take_publish_max_s():.1f}",
-            "sensor_samples_published": str(handoff.published),
-            # replaced before they went out: a publish call that blocked, or a starved thread
-            "sensor_samples_replaced": str(handoff.replaced),
-        }
 
     def _physics_values(self) -> dict[str, str]:
         """A simulated adapter's clock: real-time factor since the last diagnostics, dropped time."""
@@ -394,9 +359,6 @@ class HardwareNode(Node):
         if self._cycles is not None:
             self._cycles.stop(timeout_s=2.0)
             self._cycles = None
-        if self._sensor_handoff is not None:
-            self._sensor_handoff.stop(timeout_s=1.0)
-            self._sensor_handoff = None
         if self.adapter is not None:
             try:
                 self.adapter.close()
@@ -408,15 +370,6 @@ class HardwareNode(Node):
         # spin_until_shutdown destroys the node before shutting rclpy down: stop the loop first.
         self.shutdown()
         super().destroy_node()
-
-
-@dataclass(frozen=True)
-class SensorSample:
-    """One cycle's measurement on its way from the loop thread to the publisher thread."""
-
-    output: LoopOutput
-    stamp: object  # builtin_interfaces/Time of the cycle
-    truth: object | None  # the adapter's ground truth when odom is due, else None
 
 
 def _started_hardware_node() -> HardwareNode:
