@@ -9,9 +9,16 @@ set +u
 source "$here/ros2_ws/install/setup.bash"
 set -u
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-# Fast DDS over loopback UDP only, without its shared-memory transport, which stalls a writer
-# whose reader died or froze (docs/real_robot.md, "DDS transport"). solo12_sim.stack_supervisor's
-# ros_environment sets the same default.
-export FASTDDS_BUILTIN_TRANSPORTS="${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}"
+# Fast DDS on loopback UDP only, without its shared-memory transport, whose writers stall
+# (solo12_node_kit/dds_environment.py, docs/real_robot.md "DDS transport"). The profile keeps
+# discovery and data on 127.0.0.1; it needs discovery range SUBNET, because under LOCALHOST
+# rmw_fastrtps_cpp replaces the profile's transports with UDP and shared memory. A profile of
+# your own (FASTRTPS_DEFAULT_PROFILES_FILE) is kept, with your discovery range.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$here/ros2_ws/install/solo12_node_kit/share/solo12_node_kit/config/fastdds_udp_loopback.xml"
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+  unset FASTDDS_BUILTIN_TRANSPORTS
+else
+  export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+fi
 exec "$@"

@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from ament_index_python.packages import get_package_prefix
+from solo12_node_kit.dds_environment import PROFILE_VARIABLE, loopback_udp_environment
 
 REPO = Path(__file__).resolve().parent.parent
 SRC = REPO / "ros2_ws" / "src"
@@ -83,14 +84,10 @@ def declared_executables() -> list[tuple[str, str]]:
 
 
 def ros_env(domain_id: int, **extra: str) -> dict[str, str]:
-    """The environment for a node under test: own domain, localhost only."""
-    env = dict(os.environ)
-    env.update(
-        ROS_DOMAIN_ID=str(domain_id),
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
-        PYTHONUNBUFFERED="1",
-    )
+    """The environment for a node under test: own domain, this host only (Fast DDS on loopback
+    UDP, solo12_node_kit.dds_environment)."""
+    env = loopback_udp_environment({k: v for k, v in os.environ.items() if k != PROFILE_VARIABLE})
+    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1")
     env.update(extra)
     return env
 

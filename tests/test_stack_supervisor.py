@@ -70,14 +70,8 @@ def test_environment_domain_precedence():
     assert ros_environment(None, base={})["ROS_DOMAIN_ID"] == str(DEFAULT_DOMAIN_ID)
     assert ros_environment(None, base={"ROS_DOMAIN_ID": "7"})["ROS_DOMAIN_ID"] == "7"
     env = ros_environment(12, base={"ROS_DOMAIN_ID": "7"})
-    assert env["ROS_DOMAIN_ID"] == "12" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"] == "12"
     assert not 1 <= DEFAULT_DOMAIN_ID <= 100  # the tests' range (ros_harness)
-
-
-def test_environment_takes_loopback_udp_unless_the_user_chose_a_transport():
-    assert ros_environment(3, base={})["FASTDDS_BUILTIN_TRANSPORTS"] == "UDPv4"
-    chosen = ros_environment(3, base={"FASTDDS_BUILTIN_TRANSPORTS": "SHM"})
-    assert chosen["FASTDDS_BUILTIN_TRANSPORTS"] == "SHM"
 
 
 def test_concurrent_sessions_claim_different_domains(tmp_path, monkeypatch):

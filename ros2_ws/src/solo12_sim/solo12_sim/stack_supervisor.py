@@ -24,6 +24,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from solo12_node_kit.dds_environment import loopback_udp_environment
 from solo12_node_kit.stop_signals import reset_in_child
 
 from solo12_sim.sim_stack import SESSION_NODES, node_parameters
@@ -134,26 +135,17 @@ def executable_path(package: str, executable: str) -> Path:
     return path
 
 
-# Fast DDS's shared-memory transport stalls a writer whose reader died or froze (sim_node's
-# stream paused 331-1006 ms after a bridge kill, 3 of 3 runs, and 1002 ms when the drive check
-# froze the teleop; UDPv4 only: 0 of 3 each): docs/real_robot.md, "DDS transport".
-DDS_TRANSPORTS = "UDPv4"
-
-
 def ros_environment(domain_id: int | None = None, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for the nodes: domain_id if given, else the base's ROS_DOMAIN_ID; localhost discovery.
+    """Environment for the nodes: domain_id if given, else the base's ROS_DOMAIN_ID; Fast DDS on
+    loopback UDP only (solo12_node_kit.dds_environment: this host, no shared memory).
 
     With neither, ROS_DOMAIN_ID is DEFAULT_DOMAIN_ID (StackSession claims a free one instead).
     """
-    env = dict(os.environ if base is None else base)
+    env = loopback_udp_environment(base)
     if domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     else:
         env.setdefault("ROS_DOMAIN_ID", str(DEFAULT_DOMAIN_ID))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    # Loopback UDP without Fast DDS's shared-memory transport (docs/real_robot.md, "DDS transport").
-    env.setdefault("FASTDDS_BUILTIN_TRANSPORTS", DDS_TRANSPORTS)
     env["PYTHONUNBUFFERED"] = "1"
     return env
 
