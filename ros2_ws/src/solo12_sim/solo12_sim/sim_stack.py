@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 # stale (258 ms old > 250 ms)" at the bridge, the robot down; 4 such pauses logged). The cause
 # was Fast DDS's shared-memory transport, in use although FASTDDS_BUILTIN_TRANSPORTS said UDPv4
 # (solo12_node_kit.dds_environment); on loopback UDP only, one `make stress` run's oldest input
-# at the bridge during 20 joins was 44 ms. The 0.5 s stay for the host's own stalls above. A dead policy is still damped at once: the session asks the bridge to
+# at the bridge during 20 joins was 44 ms. The 0.5 s stay for the host's own stalls above.
+# A dead policy is still damped at once: the session asks the bridge to
 # damp when it sees the exit (61-67 ms measured), the watchdog is the fallback.
 SIM_WATCHDOG_S = 0.5
 

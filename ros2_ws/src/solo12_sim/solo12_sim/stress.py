@@ -209,6 +209,7 @@ class Stress:
         self._tilted = False
         self.counting_falls = False
         self.fall_notes: list[str] = []
+        self.phase = "start"  # named in a fall's note
 
     def tick(self, seconds: float, hostile: bool = False, extra: Callable[[], None] | None = None) -> None:
         """Walk for `seconds`: cmd_vel and hostile messages at 20 Hz, falls counted, nodes checked."""
@@ -232,7 +233,7 @@ class Stress:
             self._tilted = True
             if self.counting_falls:
                 self.falls += 1
-                self.fall_notes.append(f"tilt {tilt:.2f} rad")
+                self.fall_notes.append(f"tilt {tilt:.2f} rad in phase {self.phase}")
         elif tilt < 0.3:
             self._tilted = False
 
@@ -344,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         s.counting_falls = True
 
         # 1. hostile, quiet
+        s.phase = "hostile"
         seen = len(c.watch.bridge_states)
         hostile.open(QUIET_HOSTILE)
         s.tick(share["hostile"], hostile=True)
@@ -364,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
             ("joint_commands", {"joint_commands": FOREIGN_COMMANDS}, True),
             ("joint_targets", {"joint_targets": WILD_TARGETS}, False),
         ):
+            s.phase = f"hostile-damping {name}"
             seen = len(c.watch.bridge_states)
             hostile.open(topics)
             start = time.monotonic()
@@ -389,10 +392,12 @@ def main(argv: list[str] | None = None) -> int:
             )
             s.counting_falls = False  # the sinking and the stand-up are not the hostile's falls
             s.recover(reset=reset or s.actuator_damping())
+            s.phase = f"walk after hostile-damping {name}"
             s.tick(1.0)
             s.counting_falls = True
 
         # 3. onlookers
+        s.phase = "onlookers"
         seen = len(c.watch.bridge_states)
         started_s = time.monotonic()
         joins = run_onlookers(s, args.onlookers, share["onlookers"], log_dir)
