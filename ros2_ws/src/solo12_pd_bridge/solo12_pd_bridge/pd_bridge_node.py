@@ -25,6 +25,7 @@ from sensor_msgs.msg import Imu, JointState
 from solo12_node_kit.executor import run_node
 from solo12_node_kit.params import declare_param
 from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -45,6 +46,10 @@ SAFETY_PARAMETERS = {
     "target_rate_window_s": "the target rate is taken over at least this time (s)",
     "target_saturation_timeout_s": "a target beyond its joint limit this long while walking -> damping (s)",
 }
+
+
+# Below the policy loop (20) and its executor (19): the bridge's 100 Hz step is short.
+BRIDGE_RT_PRIORITY = 15
 
 
 class PdBridgeNode(Node):
@@ -87,8 +92,16 @@ class PdBridgeNode(Node):
         self.create_timer(1.0 / rate_hz, self._on_timer)
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_state()
+        scheduling = self._take_realtime_priority(
+            self._param(
+                "realtime_priority",
+                BRIDGE_RT_PRIORITY,
+                "SCHED_FIFO priority of the executor thread (its Fast DDS threads one below); 0: normal",
+            )
+        )
         self.get_logger().info(
-            f"pd_bridge up: {rate_hz:.0f} Hz, targets {config.target_timeout_s * 1e3:.0f} ms, joint states "
+            f"pd_bridge up: {rate_hz:.0f} Hz, {scheduling}, targets {config.target_timeout_s * 1e3:.0f} ms, "
+            "joint states "
             f"{config.joint_state_timeout_s * 1e3:.0f} ms, imu {config.imu_timeout_s * 1e3:.0f} ms, "
             f"tilt {config.tilt_limit_rad:.2f} rad, auto_stand_up={self._auto_stand_up}, "
             f"auto_walk={self._auto_walk}"
@@ -96,6 +109,20 @@ class PdBridgeNode(Node):
 
     def _param(self, name: str, default, description: str):
         return declare_param(self, name, default, description)
+
+    @staticmethod
+    def _take_realtime_priority(priority: int) -> str:
+        """The watchdogs run in the executor (this thread, which spins it): at normal priority on a
+        loaded machine it waits behind ordinary load, and its inputs look stale for as long
+        (`make stress`: 65-82 ms while onlookers started). Returns what it got, for the log."""
+        if priority <= 0:
+            return "normal scheduling"
+        refused = set_thread_fifo(priority)
+        if refused:
+            return f"normal scheduling (SCHED_FIFO refused: {refused})"
+        if priority > 1:
+            raise_other_threads_fifo(priority - 1)
+        return f"SCHED_FIFO {priority}"
 
     # ----- inputs
 
