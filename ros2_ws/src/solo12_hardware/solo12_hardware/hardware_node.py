@@ -38,7 +38,7 @@ from solo12_node_kit.executor import run_node
 from solo12_node_kit.params import ParameterError, declare_param
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
-from solo12_node_kit.realtime import set_thread_fifo
+from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
 from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -204,6 +204,12 @@ class HardwareNode(Node):
             # The ROS thread holds the GIL while it takes a command: descheduled at normal priority
             # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
             set_thread_fifo(self._rt_priority - 1)
+            if self._rt_priority > 2:
+                # Fast DDS's threads hand the bridge's commands to the ROS thread: at normal
+                # priority they wait behind ordinary load, and the command watchdog sees stale ones.
+                refused = raise_other_threads_fifo(self._rt_priority - 2)
+                if refused:
+                    self.get_logger().info(f"middleware threads at normal priority: {refused}")
 
     def _run_cycle(self, now_s: float) -> None:
         """One control cycle (the loop thread): step the hardware, publish the sensors every few."""
