@@ -18,8 +18,8 @@ from solo12_pd_bridge.joint_command_codec import JointCommand, encode
 from trajectory_msgs.msg import JointTrajectory
 
 
-def pub(name: str, namespace: str = "/") -> SimpleNamespace:
-    return SimpleNamespace(node_name=name, node_namespace=namespace)
+def pub(name: str, namespace: str = "/", gid: tuple = (1, 2, 3)) -> SimpleNamespace:
+    return SimpleNamespace(node_name=name, node_namespace=namespace, endpoint_gid=list(gid))
 
 
 def test_only_one_publisher_of_the_expected_node_passes():
@@ -33,6 +33,25 @@ def test_only_one_publisher_of_the_expected_node_passes():
     assert "not yet known" in source.check([pub("pd_bridge"), unknown])
     assert "2 publishers" in source.check([pub("pd_bridge"), pub("pd_bridge")])  # a namesake beside it
     assert CommandSource("").check([pub("anyone"), pub("else")]) == ""  # check off
+
+
+def test_a_sample_numbered_out_of_the_bridges_sequence_is_from_another_writer():
+    # Every DDS writer numbers its samples from 1: the bridge's are far along when an intruder's
+    # first sample arrives ahead of its endpoint (the graph still shows the bridge alone).
+    source = CommandSource("/pd_bridge")
+    bridge = [pub("pd_bridge", gid=(7, 7))]
+    assert source.check(bridge, 4000) == "" and source.check(bridge, 4002) == ""  # gaps are fine
+    refusal = source.check(bridge, 1)
+    assert "sample 1 after 4002" in refusal and "another writer" in refusal
+    assert source.check(bridge, 4002) != ""  # a repeat too
+    assert source.check(bridge, 4003) == ""  # the bridge's next one still passes
+    # The bridge restarted: a new endpoint GID, its count starts again at 1.
+    restarted = [pub("pd_bridge", gid=(8, 8))]
+    assert source.check(restarted, 1) == "" and source.check(restarted, 2) == ""
+    assert source.check(restarted, None) == ""  # number unknown: the graph alone decides
+    # A refusal by the graph does not move the count.
+    assert "foreign" in source.check([*restarted, pub("intruder")], 50)
+    assert source.check(restarted, 3) == ""
 
 
 def test_relative_names_resolve_in_the_actuators_namespace():

@@ -35,8 +35,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
+from solo12_node_kit.message_intake import MessageIntake
 from solo12_node_kit.params import ParameterError, declare_param
-from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.qos import observer_qos, topic_qos
 from solo12_node_kit.rate_loop import RateLoop
 from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
 from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
@@ -68,6 +69,9 @@ def make_adapter(name: str, config: HardwareConfig) -> RobotAdapter:
         # The simulated drivers keep wall time whatever this loop's rate does, as real ones do.
         return PyBulletRobotAdapter(config, lock_to_wall_clock=True)
     raise StartupError(f"parameter adapter={name!r}: expected one of {ADAPTERS}")
+
+
+COMMAND_QUEUE_DEPTH = 10  # joint_commands samples kept between two 1 ms cycles
 
 
 class HardwareNode(Node):
@@ -105,6 +109,7 @@ class HardwareNode(Node):
         self.adapter: RobotAdapter | None = None
         self.loop: HardwareLoop | None = None
         self._cycles: RateLoop | None = None  # the thread that steps self.loop
+        self._commands: MessageIntake | None = None  # joint_commands, taken by the loop thread
         self._cycle = 0
         self._stopping = False  # shutdown() asked the loop thread to end
         self._published_state = ""
@@ -164,8 +169,17 @@ class HardwareNode(Node):
             self._odom_pub = self.create_publisher(Odometry, "odom", topic_qos("odom"))
         self._state_pub = self.create_publisher(String, "hardware/state", topic_qos("hardware/state"))
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
-        self.create_subscription(
-            JointTrajectory, "joint_commands", self._on_command, topic_qos("joint_commands")
+        # Taken by the loop thread each cycle, with the sample's sequence number (the source
+        # check's), rather than delivered by the executor (solo12_node_kit.message_intake).
+        self._commands = MessageIntake(
+            self.context,
+            f"{self.get_name()}_commands",
+            self.get_namespace(),
+            JointTrajectory,
+            "joint_commands",
+            # Deeper than the contract's 1 on this side only (a reader's own queue): taken in
+            # batches, the bridge's samples must not be overwritten by another writer's meanwhile.
+            observer_qos("joint_commands", COMMAND_QUEUE_DEPTH),
         )
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_state()
@@ -212,7 +226,11 @@ class HardwareNode(Node):
                     self.get_logger().info(f"middleware threads at normal priority: {refused}")
 
     def _run_cycle(self, now_s: float) -> None:
-        """One control cycle (the loop thread): step the hardware, publish the sensors every few."""
+        """One control cycle (the loop thread): take a command, step the hardware, publish the
+        sensors every few."""
+        if self._commands is not None:
+            for msg, sequence_number in self._commands.take_waiting(COMMAND_QUEUE_DEPTH):
+                self._on_command(msg, sequence_number)
         output = self.loop.step(now_s)
         cycle, self._cycle = self._cycle, self._cycle + 1
         if cycle % self._publish_every == 0 and self.context.ok():
@@ -277,11 +295,13 @@ class HardwareNode(Node):
         )
         self._odom_pub.publish(odom)
 
-    # ---- ROS thread --------------------------------------------------------------------
+    # ---- commands (loop thread), then the ROS thread -----------------------------------
 
-    def _on_command(self, msg: JointTrajectory) -> None:
+    def _on_command(self, msg: JointTrajectory, sequence_number: int) -> None:
+        """A joint_commands sample (the loop thread, before the cycle's step)."""
         acceptance = self.loop.acceptance
-        refusal = self._source.check(self.get_publishers_info_by_topic("joint_commands"))
+        publishers = self.get_publishers_info_by_topic("joint_commands")
+        refusal = self._source.check(publishers, sequence_number)
         command = acceptance.accept(msg, refusal)  # from the bridge, decoded, in bounds; or None (counted)
         if command is None:
             self.get_logger().warning(
@@ -365,6 +385,9 @@ class HardwareNode(Node):
         if self._cycles is not None:
             self._cycles.stop(timeout_s=2.0)
             self._cycles = None
+        if self._commands is not None:
+            self._commands.destroy()
+            self._commands = None
         if self.adapter is not None:
             try:
                 self.adapter.close()

@@ -5,7 +5,16 @@ DDS layer refuse a foreign writer. The Fast DDS of the ROS wheels is built witho
 a node started with ROS_SECURITY_ENABLE=true fails with "This Fast DDS version doesn't
 have the security libraries. Please compile Fast DDS using the -DSECURITY=ON CMake option"
 (docs/real_robot.md, "Trusted topics and actuator bounds"). And rclpy's MessageInfo carries
-no publisher GID in Jazzy, so a message cannot be traced to its writer either.
+no publisher GID in Jazzy, so a message cannot be traced to its writer by name.
+
+It does carry the sample's publication sequence number, which every DDS writer counts from 1
+on its own. So the actuator binds to the one expected writer the graph shows (its endpoint
+GID) and refuses a sample numbered no higher than the last one it accepted: that sample is
+from another writer, typically one whose data arrived before its endpoint reached the graph
+(measured: 1 of 4 `make stress` runs executed a hostile writer's first ~0.6 s that way before
+this check). A new GID for the expected writer (the bridge restarted) starts the count over.
+A writer that first publishes more samples than the bridge has is not caught by this; the
+graph check refuses it once its endpoint is known.
 
 What is left is the graph: every publisher on joint_commands, with the node it belongs to,
 is known to each participant through discovery. CommandSource.check(publishers) is run by
@@ -57,10 +66,13 @@ class CommandSource:
 
     def __init__(self, expected_node: str) -> None:
         self.expected_node = expected_node  # fully qualified ('/pd_bridge'); '' accepts any publisher
+        self._writer_gid: tuple = ()  # the expected publisher's endpoint GID, as the graph last showed it
+        self._last_sequence: int | None = None  # the last accepted sample's number from that writer
 
-    def check(self, publishers: Iterable) -> str:
-        """`publishers`: the graph's publishers on joint_commands (objects with node_namespace and
-        node_name, as rclpy's TopicEndpointInfo)."""
+    def check(self, publishers: Iterable, sequence_number: int | None = None) -> str:
+        """`publishers`: the graph's publishers on joint_commands (objects with node_namespace,
+        node_name and endpoint_gid, as rclpy's TopicEndpointInfo); `sequence_number`: the sample's
+        publication sequence number (None: not known, only the graph is checked)."""
         if not self.expected_node:
             return ""
         publishers = list(publishers)
@@ -77,4 +89,17 @@ class CommandSource:
             )
         if len(names) > 1:
             return f"{len(names)} publishers on joint_commands named {self.expected_node} (expected one)"
+        return self._check_sequence(tuple(getattr(publishers[0], "endpoint_gid", ()) or ()), sequence_number)
+
+    def _check_sequence(self, writer_gid: tuple, sequence_number: int | None) -> str:
+        if writer_gid != self._writer_gid:
+            self._writer_gid, self._last_sequence = writer_gid, None  # a new writer counts from 1
+        if sequence_number is None:
+            return ""
+        if self._last_sequence is not None and sequence_number <= self._last_sequence:
+            return (
+                f"sample {sequence_number} after {self._last_sequence} of {self.expected_node}'s writer: "
+                "from another writer on joint_commands, not yet in the graph"
+            )
+        self._last_sequence = sequence_number
         return ""

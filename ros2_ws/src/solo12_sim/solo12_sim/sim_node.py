@@ -12,7 +12,9 @@ and paced (real_time_factor > 0).
 If it falls behind by more than MAX_LAG_S it re-anchors instead of
 bursting to catch up, and the real-time factor on diagnostics shows it.
 
-joint_commands (JointTrajectory) go through solo12_pd_bridge.command_acceptance, the
+joint_commands (JointTrajectory), taken by the physics thread between chunks with each
+sample's sequence number (solo12_node_kit.message_intake), go through
+solo12_pd_bridge.command_acceptance, the
 module hardware_node uses: a malformed one, or one outside the robot's bounds (q_ref beyond
 the joint limits, |dq_ref| above 80 rad/s, kp above 10, kd above 0.6, |tau_ff| above the
 torque limit), is refused, counted by kind on diagnostics and logged (throttled), and the
@@ -47,8 +49,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
+from solo12_node_kit.message_intake import MessageIntake
 from solo12_node_kit.params import declare_param
-from solo12_node_kit.qos import topic_qos
+from solo12_node_kit.qos import observer_qos, topic_qos
 from solo12_node_kit.realtime import set_thread_fifo
 from solo12_pd_bridge.command_acceptance import (
     LOOP_STALL_S,
@@ -79,6 +82,7 @@ REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
 # counted). So the sim stack's watchdog figure (stack_session: 0.25 s for the bridge's own).
 DEFAULT_COMMAND_TIMEOUT_S = 0.25
 PHYSICS_RT_PRIORITY = 10
+COMMAND_QUEUE_DEPTH = 10  # joint_commands samples kept between two chunks (4-5 ms)
 # The physics thread needs the GIL back within a fraction of a 5 ms publish period while the
 # executor thread runs callbacks; CPython's default switch interval is 5 ms.
 GIL_SWITCH_INTERVAL_S = 0.0005
@@ -139,8 +143,17 @@ class SimNode(Node):
         self._odom_pub = self.create_publisher(Odometry, "odom", topic_qos("odom"))
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
         self._contact_pub = self.create_publisher(Bool, "sim/base_contact", topic_qos("sim/base_contact"))
-        self.create_subscription(
-            JointTrajectory, "joint_commands", self._on_command, topic_qos("joint_commands")
+        # Taken by the physics thread at each chunk, with the sample's sequence number (the source
+        # check's), rather than delivered by the executor (solo12_node_kit.message_intake).
+        self._commands = MessageIntake(
+            self.context,
+            f"{self.get_name()}_commands",
+            self.get_namespace(),
+            JointTrajectory,
+            "joint_commands",
+            # Deeper than the contract's 1 on this side only (a reader's own queue): taken in
+            # batches, the bridge's samples must not be overwritten by another writer's meanwhile.
+            observer_qos("joint_commands", COMMAND_QUEUE_DEPTH),
         )
         self.create_service(Trigger, "sim/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -195,6 +208,8 @@ class SimNode(Node):
     def _run_physics(self) -> None:
         world = self._world
         while self._running:
+            for msg, sequence_number in self._commands.take_waiting(COMMAND_QUEUE_DEPTH):
+                self._on_command(msg, sequence_number)
             with self._world_lock:  # a reset (service) happens between chunks, never inside one
                 step = world.step_count
                 anchor = self._anchor
@@ -266,11 +281,13 @@ class SimNode(Node):
         self._odom_pub.publish(odom)
         self._stats.odom_msgs += 1
 
-    # ----- executor callbacks
+    # ----- commands (physics thread) and executor callbacks
 
-    def _on_command(self, msg: JointTrajectory) -> None:
+    def _on_command(self, msg: JointTrajectory, sequence_number: int) -> None:
+        """A joint_commands sample (physics thread, between chunks)."""
         self._commands_received += 1
-        refusal = self._source.check(self.get_publishers_info_by_topic("joint_commands"))
+        publishers = self.get_publishers_info_by_topic("joint_commands")
+        refusal = self._source.check(publishers, sequence_number)
         command = self._acceptance.accept(msg, refusal)
         if command is not None:
             self._last_accepted = (time.monotonic(), command)
@@ -345,6 +362,7 @@ class SimNode(Node):
         self._running = False
         if self._thread.is_alive():
             self._thread.join(timeout=2.0)
+        self._commands.destroy()
         self._world.close()
         super().destroy_node()
 
