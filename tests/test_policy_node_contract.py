@@ -224,10 +224,11 @@ def test_odom_far_beyond_any_course_is_rejected_and_stops_the_targets(domain_id,
         assert probe.spin_until(lambda: len(robot.targets) >= count + 20, 5.0), "no recovery on good odom"
 
 
-def _run_policy_node(domain_id: int, bundle_dir) -> subprocess.CompletedProcess:
+def _run_policy_node(domain_id: int, bundle_dir, *params: str) -> subprocess.CompletedProcess:
     exe = executable_path("solo12_policy", "policy_node")
+    extra = [x for param in params for x in ("-p", param)]
     return subprocess.run(
-        [str(exe), "--ros-args", "-p", f"policy:={bundle_dir}"],
+        [str(exe), "--ros-args", "-p", f"policy:={bundle_dir}", *extra],
         env=ros_env(domain_id),
         capture_output=True,
         text=True,
@@ -268,3 +269,11 @@ def test_unusable_bundle_exits_1_with_one_line_reason(domain_id, random_bundle, 
     assert "Traceback" not in output
     lines = output.splitlines()
     assert len(lines) == 1 and "cannot run policy bundle" in lines[0] and expected in lines[0], output
+
+
+@pytest.mark.parametrize("wait_ms", ["10.0", "-1.0"])
+def test_a_joint_wait_of_a_period_or_negative_exits_1_with_one_line_reason(domain_id, random_bundle, wait_ms):
+    result = _run_policy_node(domain_id, random_bundle, f"joint_wait_ms:={wait_ms}")
+    output = (result.stdout + result.stderr).strip()
+    assert result.returncode == 1 and "Traceback" not in output, output
+    assert output.count("\n") == 0 and f"joint_wait_ms={float(wait_ms):g}: must be in [0, 10) ms" in output

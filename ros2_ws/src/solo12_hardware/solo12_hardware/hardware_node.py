@@ -215,11 +215,11 @@ class HardwareNode(Node):
                 "rtprio limit"
             )
         elif self._rt_priority > 1:
-            # The ROS thread holds the GIL while it takes a command: descheduled at normal priority
+            # The ROS thread holds the GIL while it runs a callback: descheduled at normal priority
             # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
             set_thread_fifo(self._rt_priority - 1)
             if self._rt_priority > 2:
-                # Fast DDS's threads hand the bridge's commands to the ROS thread: at normal
+                # Fast DDS's threads receive the bridge's commands for the loop to take: at normal
                 # priority they wait behind ordinary load, and the command watchdog sees stale ones.
                 refused = raise_other_threads_fifo(self._rt_priority - 2)
                 if refused:

@@ -92,6 +92,11 @@ class PolicyNode(Node):
         except BundleError as exc:
             raise PolicyLoadError(f"cannot run policy bundle {self.policy_dir}: {exc}") from None
         rate_hz = float(bundle.metadata["policy_rate_hz"])
+        if not 0.0 <= joint_wait_ms < 1e3 / rate_hz:
+            raise PolicyLoadError(
+                f"parameter joint_wait_ms={joint_wait_ms:g}: must be in [0, {1e3 / rate_hz:g}) ms "
+                "(shorter than one policy period)"
+            )
         # One BLAS thread: a second one fights the sim for the 2 cores and costs ms at p99.
         blas_limited = limit_blas_threads(1)
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
