@@ -37,10 +37,10 @@ from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
 from solo12_node_kit.message_intake import MessageIntake
 from solo12_node_kit.params import ParameterError, declare_param
-from solo12_node_kit.qos import observer_qos, topic_qos
+from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
 from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
-from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
+from solo12_pd_bridge.command_source import COMMAND_QUEUE_DEPTH, CommandSource, resolve_node_name
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
@@ -69,9 +69,6 @@ def make_adapter(name: str, config: HardwareConfig) -> RobotAdapter:
         # The simulated drivers keep wall time whatever this loop's rate does, as real ones do.
         return PyBulletRobotAdapter(config, lock_to_wall_clock=True)
     raise StartupError(f"parameter adapter={name!r}: expected one of {ADAPTERS}")
-
-
-COMMAND_QUEUE_DEPTH = 10  # joint_commands samples kept between two 1 ms cycles
 
 
 class HardwareNode(Node):
@@ -171,15 +168,8 @@ class HardwareNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
         # Taken by the loop thread each cycle, with the sample's sequence number (the source
         # check's), rather than delivered by the executor (solo12_node_kit.message_intake).
-        self._commands = MessageIntake(
-            self.context,
-            f"{self.get_name()}_commands",
-            self.get_namespace(),
-            JointTrajectory,
-            "joint_commands",
-            # Deeper than the contract's 1 on this side only (a reader's own queue): taken in
-            # batches, the bridge's samples must not be overwritten by another writer's meanwhile.
-            observer_qos("joint_commands", COMMAND_QUEUE_DEPTH),
+        self._commands = MessageIntake.for_node(
+            self, "commands", JointTrajectory, "joint_commands", COMMAND_QUEUE_DEPTH
         )
         self.create_timer(1.0, self._publish_diagnostics)
         self._publish_state()

@@ -14,7 +14,10 @@ from __future__ import annotations
 from typing import Generic, TypeVar
 
 import rclpy
+from rclpy.node import Node
 from rclpy.qos import QoSProfile
+
+from solo12_node_kit.qos import observer_qos
 
 MessageT = TypeVar("MessageT")
 
@@ -37,6 +40,23 @@ class MessageIntake(Generic[MessageT]):
             enable_rosout=False,
         )
         self._subscription = self.node.create_subscription(msg_type, topic, _never_called, qos)
+
+    @classmethod
+    def for_node(
+        cls, owner: Node, suffix: str, msg_type: type[MessageT], topic: str, depth: int
+    ) -> MessageIntake[MessageT]:
+        """An intake for `owner` on the contract topic `topic`, on a helper node named
+        `<owner>_<suffix>` in its namespace. The reader queue is `depth` deep, on this side only
+        (the writers keep the contract's): taken in batches, one writer's samples must not be
+        overwritten by another's meanwhile."""
+        return cls(
+            owner.context,
+            f"{owner.get_name()}_{suffix}",
+            owner.get_namespace(),
+            msg_type,
+            topic,
+            observer_qos(topic, depth),
+        )
 
     def take(self) -> tuple[MessageT, int] | None:
         """The oldest waiting sample and its publication sequence number, or None."""

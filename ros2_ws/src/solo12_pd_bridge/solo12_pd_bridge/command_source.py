@@ -43,6 +43,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+# joint_commands samples an actuator's intake keeps between two takes (sim: a 4-5 ms physics
+# chunk; hardware: a 1 ms cycle); the bridge sends 100-200 a second.
+COMMAND_QUEUE_DEPTH = 10
+
 # What the graph (rmw_dds_common) names a publisher's node before that node's announcement
 # (ros_discovery_info) arrived: the bridge's own first ~0.1 s of commands, or a newcomer's.
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"

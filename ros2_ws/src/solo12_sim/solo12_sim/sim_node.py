@@ -51,7 +51,7 @@ from solo12_description import constants as C
 from solo12_node_kit.executor import run_node
 from solo12_node_kit.message_intake import MessageIntake
 from solo12_node_kit.params import declare_param
-from solo12_node_kit.qos import observer_qos, topic_qos
+from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.realtime import set_thread_fifo
 from solo12_pd_bridge.command_acceptance import (
     LOOP_STALL_S,
@@ -59,7 +59,7 @@ from solo12_pd_bridge.command_acceptance import (
     CommandBounds,
     CommandWatchdog,
 )
-from solo12_pd_bridge.command_source import CommandSource, resolve_node_name
+from solo12_pd_bridge.command_source import COMMAND_QUEUE_DEPTH, CommandSource, resolve_node_name
 from solo12_pd_bridge.joint_command_codec import JointCommand
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -82,7 +82,6 @@ REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
 # counted). So the sim stack's watchdog figure (stack_session: 0.25 s for the bridge's own).
 DEFAULT_COMMAND_TIMEOUT_S = 0.25
 PHYSICS_RT_PRIORITY = 10
-COMMAND_QUEUE_DEPTH = 10  # joint_commands samples kept between two chunks (4-5 ms)
 # The physics thread needs the GIL back within a fraction of a 5 ms publish period while the
 # executor thread runs callbacks; CPython's default switch interval is 5 ms.
 GIL_SWITCH_INTERVAL_S = 0.0005
@@ -145,15 +144,8 @@ class SimNode(Node):
         self._contact_pub = self.create_publisher(Bool, "sim/base_contact", topic_qos("sim/base_contact"))
         # Taken by the physics thread at each chunk, with the sample's sequence number (the source
         # check's), rather than delivered by the executor (solo12_node_kit.message_intake).
-        self._commands = MessageIntake(
-            self.context,
-            f"{self.get_name()}_commands",
-            self.get_namespace(),
-            JointTrajectory,
-            "joint_commands",
-            # Deeper than the contract's 1 on this side only (a reader's own queue): taken in
-            # batches, the bridge's samples must not be overwritten by another writer's meanwhile.
-            observer_qos("joint_commands", COMMAND_QUEUE_DEPTH),
+        self._commands = MessageIntake.for_node(
+            self, "commands", JointTrajectory, "joint_commands", COMMAND_QUEUE_DEPTH
         )
         self.create_service(Trigger, "sim/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
