@@ -27,6 +27,10 @@ FLAT_START_XY = (2.0, 0.0)  # courses/flat.yaml start_pose
 AS_BRIDGE = {"command_publisher": "test_probe"}
 # The bounds alone, with several hostile publishers in one node: the source check off ('' in YAML).
 ANY_PUBLISHER = {"command_publisher": "''"}
+# The latch test's command timeout: twice the default, so a 250 ms hiccup of this test process's
+# 100 Hz stream on a busy 2-core machine (a CI run: the robot sank 2 s after sim/reset) is not
+# taken for the silence the test means; silence and refused commands still latch within it.
+LATCH_TEST_PARAMS = {**ANY_PUBLISHER, "command_timeout_s": 0.5}
 
 
 class SimListener:
@@ -160,9 +164,9 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
     sim_topics = SimListener(probe)
     # One publisher per attack: a depth-1 writer's next sample can replace one not yet delivered.
     hostile_pubs = [probe.node.create_publisher(JointTrajectory, "joint_commands", 1) for _ in range(2)]
-    with NodeProcess("solo12_sim", "sim_node", domain_id, params=ANY_PUBLISHER) as sim:
+    with NodeProcess("solo12_sim", "sim_node", domain_id, params=LATCH_TEST_PARAMS) as sim:
         assert sim_topics.wait_all(), sim.output()
-        assert sim.wait_for_output("command timeout 250 ms", 5.0), sim.output()
+        assert sim.wait_for_output("command timeout 500 ms", 5.0), sim.output()
         bridge = sim_topics.keep_sending(encode(STAND))
         probe.spin_for(2.0)
         assert sim_topics.base_z() > 0.15, sim.output()
@@ -202,7 +206,11 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         assert response.success and "damping latch cleared" in response.message, response.message
         damping_lines = sim.output().count("joints damping (latched")
         sim_topics.send_for(encode(STAND), 2.0)
-        assert sim_topics.base_z() > 0.15
+        assert sim_topics.base_z() > 0.15, (
+            sim_topics.base_z(),
+            sim_topics.diagnostic("actuator"),
+            sim.output(),
+        )
         assert probe.spin_until(lambda: sim.output().count("joints damping (latched") > damping_lines, 10.0)
         last = sim.output().split("joints damping (latched until sim/reset): ")[-1].splitlines()[0]
         assert last.startswith("no joint_commands for") and "last rejected" not in last, last
