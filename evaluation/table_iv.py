@@ -1,7 +1,8 @@
-"""`make eval POLICY=... SIM=mujoco|pybullet`: the paper's Table IV protocol on one policy bundle.
+"""`make eval POLICY=... SIM=mujoco|pybullet|pybullet-lockstep`: the Table IV protocol on one bundle.
 
-    python -m evaluation.table_iv --policy DIR --sim mujoco|pybullet [--attempts 10] [--seed S]
-                                  [--rows planar trench_bridge ...] [--course FILE] [--json PATH]
+    python -m evaluation.table_iv --policy DIR --sim mujoco|pybullet|pybullet-lockstep
+                                  [--attempts 10] [--seed S] [--rows planar trench_bridge ...]
+                                  [--course FILE] [--json PATH] [--latency-ms MS]
 
 10 attempts per row on the evaluation courses (planar; planar with random obstacles; inclined
 terrain and stairs; trench/bridge; all but inclines/stairs continuously; all continuously),
@@ -11,7 +12,10 @@ the course's time limit (20 s per obstacle, 2 min for a continuous course), no f
 contact (the base touching a wall, a riser or the ground, training's termination), not
 stuck, not off the course's strip. --sim mujoco runs all attempts of a row as one batch on
 the training sidecar's physics; --sim pybullet drives the whole ROS stack (run it under
-scripts/with_ros.sh). The seed and every attempt's start pose and command are printed. One line per row, then:
+scripts/with_ros.sh); --sim pybullet-lockstep steps the stack's ROS-free cores in one process
+(evaluation.pybullet_lockstep: PyBullet physics without transport or host timing, each attempt
+at its own start pose, several times faster than real time; --latency-ms sets the state ->
+command delay). The seed and every attempt's start pose and command are printed. One line per row, then:
 
     policy=... sim=... all_continuously_success=...
 
@@ -41,7 +45,7 @@ from evaluation.protocol import DEFAULT_SEED, plan_attempts
 from evaluation.pybullet_runner import add_node_param_option, node_params_from_args
 from evaluation.results import RowResult, summary_line
 
-SIMS = ("mujoco", "pybullet")
+SIMS = ("mujoco", "pybullet", "pybullet-lockstep")
 
 
 def evaluate_bundle(
@@ -57,6 +61,7 @@ def evaluate_bundle(
     node_params: dict[str, dict[str, object]] | None = None,
     restart_per_attempt: bool = False,
     courses: list[Course] | None = None,
+    latency_ms: int | None = None,
 ) -> list[RowResult]:
     """Run the chosen rows, then each of `courses` as a row named after it.
 
@@ -69,7 +74,8 @@ def evaluate_bundle(
     runs = [(key, load_course(ROWS_BY_KEY[key].course)) for key in rows]
     runs += [(course.name, course) for course in courses or []]
     for key, course in runs:
-        plans = plan_attempts(course, attempts, seed, vary_start=sim == "mujoco" or restart_per_attempt)
+        vary_start = sim in ("mujoco", "pybullet-lockstep") or restart_per_attempt
+        plans = plan_attempts(course, attempts, seed, vary_start=vary_start)
         for plan in plans:
             x, y, yaw = plan.start_pose
             progress(
@@ -80,6 +86,12 @@ def evaluate_bundle(
             from evaluation.mujoco_runner import run_row_mujoco
 
             result = run_row_mujoco(bundle, course, plans, key, nthread=nthread, max_time_s=max_time_s)
+        elif sim == "pybullet-lockstep":
+            from evaluation.pybullet_lockstep import run_row_pybullet_lockstep
+
+            result = run_row_pybullet_lockstep(
+                bundle, course, plans, key, latency_ms=latency_ms, progress=progress, max_time_s=max_time_s
+            )
         else:
             from evaluation.pybullet_runner import run_row_pybullet
 
@@ -132,6 +144,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         action="store_true",
         help="PyBullet: a fresh stack per attempt, started at the attempt's start pose (slower)",
     )
+    p.add_argument(
+        "--latency-ms",
+        type=int,
+        default=None,
+        help="pybullet-lockstep: policy targets reach the bridge this much simulated time later "
+        "(default: pybullet_lockstep.DEFAULT_LATENCY_MS)",
+    )
     return p.parse_args(argv)
 
 
@@ -139,6 +158,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.attempts < 1:
         print("--attempts must be >= 1", file=sys.stderr)
+        return 2
+    if args.latency_ms is not None and (args.sim != "pybullet-lockstep" or args.latency_ms < 0):
+        print("--latency-ms: >= 0, and only with --sim pybullet-lockstep", file=sys.stderr)
         return 2
     user_courses = []
     if args.course is not None:
@@ -175,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
             node_params=node_params,
             restart_per_attempt=args.restart_per_attempt,
             courses=user_courses,
+            latency_ms=args.latency_ms,
         )
     except BundleError as exc:
         print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)
