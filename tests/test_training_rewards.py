@@ -203,6 +203,27 @@ def test_adaptive_switch_trench_vs_flat():
     assert per_term["cost_foot_clearance"][0] == pytest.approx(-25.0 * clearance * dt)
 
 
+def test_class_overrides_change_only_the_named_classes():
+    from training.tasks import get_task
+
+    task = get_task("adaptive_clearance").env
+    overrides = {cls: dict(diff) for cls, diff in task.class_reward_overrides}
+    tables = load_scale_tables(class_overrides=overrides)
+    plain = load_scale_tables()
+    assert tables["rough"]["cost_foot_clearance"] == tables["stairs"]["cost_foot_clearance"] == -150.0
+    for cls in ("flat", "slope", "trench", "bridge"):
+        assert tables[cls] == plain[cls], cls
+    # The file's own class diffs stay under an override of another term of the same class.
+    both = load_scale_tables(class_overrides={"trench": {"cost_pitch": -1.0}})
+    assert both["trench"]["cost_pitch"] == -1.0
+    assert (
+        both["trench"]["cost_foot_clearance_tunnel_bridge"]
+        == plain["trench"]["cost_foot_clearance_tunnel_bridge"]
+    )
+    with pytest.raises(KeyError):
+        load_scale_tables(class_overrides={"lava": {"cost_pitch": -1.0}})
+
+
 def test_penalties_scaled_by_curriculum_rewards_not():
     tables = load_scale_tables()
     manager = RewardManager(tables, 0.01, PenaltyCurriculum(500, 4500), adaptive=False)

@@ -88,7 +88,10 @@ class Solo12Env(VecEnv):
         self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng)
         self.resample_steps = max(1, int(round(cfg.commands.resample_period_s / self.dt_s)))
         self.pushes = PushSchedule(cfg.randomisation, self.dt_s, self.rng)
-        tables = load_scale_tables(overrides=dict(cfg.reward_overrides))
+        tables = load_scale_tables(
+            overrides=dict(cfg.reward_overrides),
+            class_overrides={cls: dict(diff) for cls, diff in cfg.class_reward_overrides},
+        )
         self.rewards = RewardManager(tables, self.dt_s, cfg.penalty_curriculum, adaptive=cfg.adaptive_rewards)
         self.obs_terms = tuple(cfg.obs_terms)
         self.uses_heights = "heights" in self.obs_terms

@@ -53,9 +53,12 @@ def _check_table(name: str, table: dict, require_all: bool) -> None:
 
 
 def load_scale_tables(
-    path: Path = DEFAULT_REWARDS_YAML, overrides: dict[str, float] | None = None
+    path: Path = DEFAULT_REWARDS_YAML,
+    overrides: dict[str, float] | None = None,
+    class_overrides: dict[str, dict[str, float]] | None = None,
 ) -> dict[str, dict[str, float]]:
-    """{class name: {term: scale}} for every terrain class; `overrides` change the default table."""
+    """{class name: {term: scale}} for every terrain class; `overrides` change the default table,
+    `class_overrides` ({class: {term: scale}}) the named classes' tables after the file's own."""
     raw = yaml.safe_load(Path(path).read_text())
     if set(raw) - {"default", "classes"}:
         raise KeyError(f"{path}: unknown top-level keys {sorted(set(raw) - {'default', 'classes'})}")
@@ -64,7 +67,9 @@ def load_scale_tables(
     if overrides:
         _check_table("overrides", overrides, require_all=False)
         default.update(overrides)
-    class_tables = raw.get("classes") or {}
+    class_tables = {cls: dict(diff or {}) for cls, diff in (raw.get("classes") or {}).items()}
+    for cls, diff in (class_overrides or {}).items():
+        class_tables.setdefault(cls, {}).update(diff)
     unknown_classes = sorted(set(class_tables) - set(TERRAIN_CLASSES))
     if unknown_classes:
         raise KeyError(f"{path}: unknown terrain classes {unknown_classes}; classes are {TERRAIN_CLASSES}")

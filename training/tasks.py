@@ -40,6 +40,9 @@ class EnvConfig:
     collision_model: str = "primitives"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
+    # Per-class changes on top of rewards.yaml's class tables ((class, ((term, scale), ...)), ...);
+    # they matter only with adaptive_rewards (without, every class uses the default table).
+    class_reward_overrides: tuple[tuple[str, tuple[tuple[str, float], ...]], ...] = ()
     penalty_curriculum: PenaltyCurriculum = PenaltyCurriculum()
     commands: CommandRanges = CommandRanges()
     randomisation: RandomisationConfig = RandomisationConfig()
@@ -138,6 +141,15 @@ MATRIX_ENV_SHARES = (
 )
 
 
+# The clearance experiment's tables: at adaptive 4450 the paper's clearance cost (-25) was -0.0018
+# per step against +0.137 for velocity tracking, and the hind feet swung 2-5 cm high, under the
+# courses' boxes (training/README.md, "What limits the PyBullet obstacles row").
+CLEARANCE_ON_FACES = (
+    ("rough", (("cost_foot_clearance", -150.0),)),
+    ("stairs", (("cost_foot_clearance", -150.0),)),
+)
+
+
 def _task(name: str, iterations: int, description: str, ppo: dict = PPO_CPU, **env_kw) -> TaskConfig:
     return TaskConfig(
         name=name, env=EnvConfig(**env_kw), ppo=ppo, iterations=iterations, description=description
@@ -169,6 +181,18 @@ TASKS: dict[str, TaskConfig] = {
         "Paper setting: terrain matrix, height map, per-class reward tables from the classifier.",
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
+        terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
+        adaptive_rewards=True,
+    ),
+    "adaptive_clearance": _task(
+        "adaptive_clearance",
+        5000,
+        "Experiment (issue 13): adaptive, with the foot-clearance cost 6x on rough and stairs ground, "
+        "where PyBullet stops feet at vertical faces (training/README.md).",
+        obs_terms=FULL_TERMS,
+        reward_overrides=AIR_TIME_ON,
+        class_reward_overrides=CLEARANCE_ON_FACES,
         terrain="matrix",
         terrain_env_shares=MATRIX_ENV_SHARES,
         adaptive_rewards=True,
