@@ -45,10 +45,12 @@ from evaluation.report_readme import (
     update_section,
 )
 from evaluation.results import RowResult
-from evaluation.table_iv import SIMS, evaluate_bundle
+from evaluation.table_iv import evaluate_bundle
 
 POLICIES_DIR = REPO_ROOT / "policies"
 DEFAULT_BUNDLES = {v: POLICIES_DIR / f"solo12_{v}" for v in VARIANTS}
+# The report's simulators: pybullet-lockstep (table_iv) is a diagnostic, not a Table IV column.
+SIMS = ("mujoco", "pybullet")
 SIM_LABELS = {"mujoco": "MuJoCo", "pybullet": "PyBullet (ROS stack)"}
 
 
