@@ -4,10 +4,11 @@
 the same PD law and contact model), the bridge's SafetyStateMachine (stand-up, walking, tilt ->
 damping, target plausibility), heightmap_node's sampler and the policy node's PolicyRuntime,
 in one process on one simulated clock. What it leaves out is the transport and the host: no
-DDS, no scheduling, so an attempt here differs from one through the stack (`--sim pybullet`)
-only by physics-independent timing, and from MuJoCo (`--sim mujoco`) only by the simulator.
-That is what it is for: telling a sim-to-sim gap (contacts, dynamics) from a stack problem,
-several times faster than real time, with every attempt at its own start pose as in MuJoCo.
+DDS, no scheduling. So an attempt here differs from one through the stack (`--sim pybullet`)
+by the transport and host timing only, and from MuJoCo (`--sim mujoco`) mainly by the
+simulator. That is what it is for: telling a sim-to-sim gap (contacts, dynamics) from a stack
+problem, with every attempt at its own start pose as in MuJoCo, faster than real time (2x on
+this 2-core machine beside a training run).
 
 The stack's rates, in simulated time: joint_states and imu every JOINT_STATE_PERIOD_MS (sim_node's
 200 Hz), odom every ODOM_PERIOD_MS (100 Hz), height map every HEIGHT_MAP_PERIOD_MS (heightmap_node's

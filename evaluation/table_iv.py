@@ -14,7 +14,7 @@ stuck, not off the course's strip. --sim mujoco runs all attempts of a row as on
 the training sidecar's physics; --sim pybullet drives the whole ROS stack (run it under
 scripts/with_ros.sh); --sim pybullet-lockstep steps the stack's ROS-free cores in one process
 (evaluation.pybullet_lockstep: PyBullet physics without transport or host timing, each attempt
-at its own start pose, several times faster than real time; --latency-ms sets the state ->
+at its own start pose, faster than real time; --latency-ms sets the state ->
 command delay). The seed and every attempt's start pose and command are printed. One line per row, then:
 
     policy=... sim=... all_continuously_success=...
