@@ -14,7 +14,7 @@ from evaluation.pybullet_lockstep import POLICY_WARMUP_MS, run_row_pybullet_lock
 WALK_S = 4.0
 
 
-def test_the_shipped_policy_walks_towards_the_goal_from_a_moved_start(tmp_path):
+def test_the_shipped_policy_walks_towards_the_goal_from_a_moved_start():
     bundle = load_bundle(default_policy_dir())
     course = load_course("planar")
     plan = plan_attempts(course, 2, seed=7)[1]  # attempt 1: a moved start pose
