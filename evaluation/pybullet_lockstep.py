@@ -32,7 +32,7 @@ from solo12_description import constants as C
 from solo12_description.orientation import roll_pitch_yaw
 from solo12_pd_bridge.safety import SafetyConfig, SafetyStateMachine, State
 from solo12_policy.bundle import PolicyBundle
-from solo12_policy.policy_runtime import PolicyRuntime
+from solo12_policy.policy_runtime import InputRejected, PolicyRuntime
 from solo12_sim.world import PHYSICS_DT_S, SimWorld, WorldConfig
 from solo12_terrain_classifier.courses import Course
 from solo12_terrain_classifier.heightmap import HeightMapSampler
@@ -180,6 +180,8 @@ def drive_attempt_lockstep(
             p.run_ms(SAMPLE_PERIOD_MS, policy_on=True)
     except RuntimeError as exc:
         return AttemptRecord(plan, None, str(exc))
+    except InputRejected as exc:  # the policy node would refuse this input too: the stack's error
+        return AttemptRecord(plan, None, f"policy input refused: {exc}")
     finally:
         p.world.close()
 
