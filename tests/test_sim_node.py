@@ -24,13 +24,13 @@ STAND = JointCommand.position(C.NOMINAL_JOINT_POS, C.STANDUP_KP_NM_PER_RAD, C.ST
 FLAT_START_XY = (2.0, 0.0)  # courses/flat.yaml start_pose
 # The probe stands in for the bridge: sim_node executes only its node's joint_commands
 # (command_source; tests/test_command_source.py refuses a foreign one).
-AS_BRIDGE = {"command_publisher": "test_probe"}
-# The bounds alone, with several hostile publishers in one node: the source check off ('' in YAML).
-ANY_PUBLISHER = {"command_publisher": "''"}
-# The latch test's command timeout: twice the default, so a 250 ms hiccup of this test process's
+# The command timeout of these tests: twice the default, so a 250 ms hiccup of this test process's
 # 100 Hz stream on a busy 2-core machine (a CI run: the robot sank 2 s after sim/reset) is not
-# taken for the silence the test means; silence and refused commands still latch within it.
-LATCH_TEST_PARAMS = {**ANY_PUBLISHER, "command_timeout_s": 0.5}
+# taken for the silence the latch test means; silence and refused commands still latch within it.
+TEST_COMMAND_TIMEOUT = {"command_timeout_s": 0.5}
+AS_BRIDGE = {"command_publisher": "test_probe", **TEST_COMMAND_TIMEOUT}
+# The bounds alone, with several hostile publishers in one node: the source check off ('' in YAML).
+ANY_PUBLISHER = {"command_publisher": "''", **TEST_COMMAND_TIMEOUT}
 
 
 class SimListener:
@@ -164,7 +164,7 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
     sim_topics = SimListener(probe)
     # One publisher per attack: a depth-1 writer's next sample can replace one not yet delivered.
     hostile_pubs = [probe.node.create_publisher(JointTrajectory, "joint_commands", 1) for _ in range(2)]
-    with NodeProcess("solo12_sim", "sim_node", domain_id, params=LATCH_TEST_PARAMS) as sim:
+    with NodeProcess("solo12_sim", "sim_node", domain_id, params=ANY_PUBLISHER) as sim:
         assert sim_topics.wait_all(), sim.output()
         assert sim.wait_for_output("command timeout 500 ms", 5.0), sim.output()
         bridge = sim_topics.keep_sending(encode(STAND))
