@@ -67,6 +67,7 @@ class _Pipeline:
     def __post_init__(self) -> None:
         self._in_flight: list[tuple[int, np.ndarray]] = []  # (due ms, targets) on the way to the bridge
         self.cmd_vel = np.zeros(3)
+        self.state = None  # the last joint-state tick's reading (sim_node's newest sample)
 
     @property
     def now_s(self) -> float:
@@ -83,7 +84,7 @@ class _Pipeline:
         now_ms, now_s = self.now_ms, self.now_s
         state = None
         if now_ms % JOINT_STATE_PERIOD_MS == 0:
-            state = self.world.read_state()
+            state = self.state = self.world.read_state()
             self.bridge.on_joint_state(now_s, C.JOINT_NAMES, state.joint_pos_rad, state.joint_vel_rad_s)
             self.bridge.on_imu(now_s, state.imu_quat_xyzw, state.imu_gyro_rad_s)
             self.policy.on_joint_state(C.JOINT_NAMES, state.joint_pos_rad, state.joint_vel_rad_s, None, now_s)
@@ -155,7 +156,7 @@ def drive_attempt_lockstep(
         start_ms = p.now_ms
         while True:
             t_ms = p.now_ms - start_ms
-            state = p.world.read_state()
+            state = p.state  # read at this ms: SAMPLE_PERIOD_MS is a multiple of JOINT_STATE_PERIOD_MS
             rpy = roll_pitch_yaw(state.base_quat_xyzw, "xyzw")
             xyz = state.base_pos_m
             p.cmd_vel = heading_commands(course, [plan], xyz[None, :2], rpy[None, 2])[0]

@@ -219,8 +219,11 @@ class HardwareNode(Node):
         """One control cycle (the loop thread): take a command, step the hardware, publish the
         sensors every few."""
         if self._commands is not None:
-            for msg, sequence_number in self._commands.take_waiting(COMMAND_QUEUE_DEPTH):
-                self._on_command(msg, sequence_number)
+            samples = self._commands.take_waiting(COMMAND_QUEUE_DEPTH)
+            if samples:  # one graph query per batch (~70 us): the publishers as they are now
+                publishers = self.get_publishers_info_by_topic("joint_commands")
+                for msg, sequence_number in samples:
+                    self._on_command(msg, sequence_number, publishers)
         output = self.loop.step(now_s)
         cycle, self._cycle = self._cycle, self._cycle + 1
         if cycle % self._publish_every == 0 and self.context.ok():
@@ -287,10 +290,9 @@ class HardwareNode(Node):
 
     # ---- commands (loop thread), then the ROS thread -----------------------------------
 
-    def _on_command(self, msg: JointTrajectory, sequence_number: int) -> None:
+    def _on_command(self, msg: JointTrajectory, sequence_number: int, publishers: list) -> None:
         """A joint_commands sample (the loop thread, before the cycle's step)."""
         acceptance = self.loop.acceptance
-        publishers = self.get_publishers_info_by_topic("joint_commands")
         refusal = self._source.check(publishers, sequence_number)
         command = acceptance.accept(msg, refusal)  # from the bridge, decoded, in bounds; or None (counted)
         if command is None:

@@ -200,8 +200,11 @@ class SimNode(Node):
     def _run_physics(self) -> None:
         world = self._world
         while self._running:
-            for msg, sequence_number in self._commands.take_waiting(COMMAND_QUEUE_DEPTH):
-                self._on_command(msg, sequence_number)
+            samples = self._commands.take_waiting(COMMAND_QUEUE_DEPTH)
+            if samples:  # one graph query per batch (~70 us): the publishers as they are now
+                publishers = self.get_publishers_info_by_topic("joint_commands")
+                for msg, sequence_number in samples:
+                    self._on_command(msg, sequence_number, publishers)
             with self._world_lock:  # a reset (service) happens between chunks, never inside one
                 step = world.step_count
                 anchor = self._anchor
@@ -275,10 +278,9 @@ class SimNode(Node):
 
     # ----- commands (physics thread) and executor callbacks
 
-    def _on_command(self, msg: JointTrajectory, sequence_number: int) -> None:
+    def _on_command(self, msg: JointTrajectory, sequence_number: int, publishers: list) -> None:
         """A joint_commands sample (physics thread, between chunks)."""
         self._commands_received += 1
-        publishers = self.get_publishers_info_by_topic("joint_commands")
         refusal = self._source.check(publishers, sequence_number)
         command = self._acceptance.accept(msg, refusal)
         if command is not None:
