@@ -39,7 +39,7 @@ from solo12_node_kit.message_intake import MessageIntake
 from solo12_node_kit.params import ParameterError, declare_param
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
-from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
+from solo12_node_kit.realtime import raise_ros_threads_below
 from solo12_pd_bridge.command_source import COMMAND_QUEUE_DEPTH, CommandSource, resolve_node_name
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
@@ -204,16 +204,12 @@ class HardwareNode(Node):
                 f"{self._cycles.realtime_error}); on the robot grant it: root, CAP_SYS_NICE or an "
                 "rtprio limit"
             )
-        elif self._rt_priority > 1:
-            # The ROS thread holds the GIL while it runs a callback: descheduled at normal priority
-            # on a loaded machine, it would stall the real-time loop behind it (GIL inversion).
-            set_thread_fifo(self._rt_priority - 1)
-            if self._rt_priority > 2:
-                # Fast DDS's threads receive the bridge's commands for the loop to take: at normal
-                # priority they wait behind ordinary load, and the command watchdog sees stale ones.
-                refused = raise_other_threads_fifo(self._rt_priority - 2)
-                if refused:
-                    self.get_logger().info(f"middleware threads at normal priority: {refused}")
+        else:
+            # The executor and Fast DDS threads below the loop: the bridge's commands must not wait
+            # behind ordinary load, or the command watchdog sees stale ones.
+            refused = raise_ros_threads_below(self._rt_priority)
+            if refused:
+                self.get_logger().info(f"middleware threads at normal priority: {refused}")
 
     def _run_cycle(self, now_s: float) -> None:
         """One control cycle (the loop thread): take a command, step the hardware, publish the

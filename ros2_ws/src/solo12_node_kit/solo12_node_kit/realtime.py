@@ -39,3 +39,22 @@ def raise_other_threads_fifo(priority: int) -> str:
         except (AttributeError, OSError, ValueError) as error:
             return str(error) or type(error).__name__
     return ""
+
+
+def raise_ros_threads_below(loop_priority: int) -> str:
+    """Called from the thread that spins the executor, once a real-time loop runs at
+    `loop_priority`: that thread goes one step below the loop, every other thread still at normal
+    scheduling (Fast DDS's reception and event threads) two below. '' on success, else why the
+    middleware threads stayed at normal priority, for the log.
+
+    The executor thread holds the GIL while it runs a callback: descheduled at normal priority on
+    a loaded machine, it would stall the loop behind it (priority inversion through the GIL). The
+    middleware threads hand the executor its input: at normal priority they wait behind ordinary
+    load first, and the loop's inputs look stale.
+    """
+    if loop_priority <= 1:
+        return ""
+    set_thread_fifo(loop_priority - 1)
+    if loop_priority <= 2:
+        return ""
+    return raise_other_threads_fifo(loop_priority - 2)

@@ -37,7 +37,7 @@ from solo12_node_kit.loop_stats import RollingStats
 from solo12_node_kit.params import declare_param
 from solo12_node_kit.qos import topic_qos
 from solo12_node_kit.rate_loop import RateLoop
-from solo12_node_kit.realtime import raise_other_threads_fifo, set_thread_fifo
+from solo12_node_kit.realtime import raise_ros_threads_below
 from solo12_terrain_classifier.height_map_msg import HeightMapMessageError, decode_height_map_image
 
 from solo12_policy.bundle import BundleError, load_bundle
@@ -148,17 +148,10 @@ class PolicyNode(Node):
             self.get_logger().info(
                 f"policy loop at normal priority (SCHED_FIFO refused: {self.loop.realtime_error})"
             )
-        elif rt_priority > 1:
-            # The executor thread holds the GIL while it stores messages; at normal priority on a
-            # loaded machine it can be descheduled holding it and stall the real-time loop thread
-            # (priority inversion through the GIL). One step below the loop keeps it running.
-            set_thread_fifo(rt_priority - 1)
-            if rt_priority > 2:
-                # Fast DDS's own threads (reception, events) hand the joint states to the executor;
-                # at normal priority they wait behind the rest of a loaded machine first.
-                refused = raise_other_threads_fifo(rt_priority - 2)
-                if refused:
-                    self.get_logger().info(f"middleware threads at normal priority: {refused}")
+        else:
+            refused = raise_ros_threads_below(rt_priority)  # executor and Fast DDS threads
+            if refused:
+                self.get_logger().info(f"middleware threads at normal priority: {refused}")
         self.get_logger().info(
             f"policy {self.policy_dir}: {len(bundle.term_names)} obs terms, "
             f"{bundle.obs_size} values, {rate_hz:g} Hz, action clip {bundle.action_clip:g}; "
