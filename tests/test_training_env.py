@@ -134,3 +134,15 @@ def test_matrix_terrain_edge_margin():
     m = OFF_FIELD_MARGIN_M
     xy = np.array([[5, 2.5], [m + 0.01, 2.5], [m - 0.01, 2.5], [5, 5 - m + 0.01], [10 - m + 0.01, 1]])
     assert MatrixTerrain.off_field(terrain, xy).tolist() == [False, False, True, True, True]
+
+
+def test_standing_feet_carry_the_weight_and_never_stumble():
+    env = small_env(obs_noise=False, randomisation=RandomisationConfig(enabled=False))
+    for _ in range(100):
+        env.step(torch.zeros(4, 12))
+        assert not env.last_step.foot_stumble.any()
+    force = env.last_step.foot_net_force_n  # world frame: the feet press down on the ground
+    weight = sum(env.backend.models[0].body_mass) * 9.81
+    np.testing.assert_allclose(-force[:, :, 2].sum(axis=1), weight, rtol=0.05)
+    assert np.abs(force[:, :, :2]).max() < 0.5 * np.abs(force[:, :, 2]).max()
+    env.close()

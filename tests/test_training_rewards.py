@@ -32,6 +32,7 @@ def make_state(**kw) -> T.RewardState:
         foot_vel_xy_world_mps=np.zeros((1, 4, 2)),
         foot_contact=np.zeros((1, 4), dtype=bool),
         thigh_contact=np.zeros((1, 4), dtype=bool),
+        foot_stumble=np.zeros((1, 4), dtype=bool),
         terminated=np.zeros(1, dtype=bool),
         touchdown_air_time_s=np.zeros((1, 4)),
     )
@@ -141,6 +142,7 @@ def test_every_term_is_non_negative_on_random_states():
         foot_vel_xy_world_mps=rng.normal(size=(n, 4, 2)),
         foot_contact=rng.random((n, 4)) < 0.5,
         thigh_contact=rng.random((n, 4)) < 0.5,
+        foot_stumble=rng.random((n, 4)) < 0.5,
         terminated=rng.random(n) < 0.5,
         touchdown_air_time_s=rng.uniform(0, 0.5, (n, 4)),
     )
@@ -237,3 +239,21 @@ def test_penalties_scaled_by_curriculum_rewards_not():
     _, per1 = manager.compute(s, flat)
     assert per1["cost_vel_z"][0] == pytest.approx(-2.0 * 0.25 * 0.01 * (0.5**1.5))
     assert total0 == pytest.approx(sum(v[0] for v in per0.values()))
+
+
+def test_stumble_is_a_mostly_horizontal_foot_force_and_costs_per_foot():
+    from training.backend import STUMBLE_FORCE_RATIO, stumbling
+
+    forces = np.array(
+        [
+            [0.0, 0.0, -6.0],  # standing
+            [7.5, 0.0, -6.0],  # slipping on ground at friction 1.25, the most training randomises
+            [8.0, 3.0, -1.0],  # pushing into a face
+            [1.5, 0.0, 0.0],  # grazing a face
+            [0.0, 0.0, 0.0],  # in the air
+        ]
+    )
+    assert stumbling(forces).tolist() == [False, False, True, False, False]
+    assert 1.25 < STUMBLE_FORCE_RATIO
+    s = make_state(foot_stumble=np.array([[True, False, True, False]]))
+    assert T.cost_stumble(s)[0] == 2.0

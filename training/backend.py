@@ -20,6 +20,13 @@ from training.kinematics import rotate_world_to_base
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel (no activations in this model)
 CONTACT_BODIES = (C.BASE_LINK,) + C.THIGH_LINKS
+# A foot stumbles when its net contact force is mostly horizontal: it pushes into a vertical face
+# (a box, a riser) instead of standing on ground. A foot on ground meets a force inside its
+# friction cone, horizontal <= mu x vertical, and training's friction stays <= 1.25
+# (randomisation.py), so a ratio of 2 never flags a foot on ground, however it slips. The floor
+# of 2 N ignores grazing touches (a standing SOLO12 foot carries ~6 N).
+STUMBLE_FORCE_RATIO = 2.0
+STUMBLE_MIN_FORCE_N = 2.0
 
 
 @dataclass
@@ -35,6 +42,8 @@ class StepResult:
     foot_pos_world_m: np.ndarray  # (N, 4, 3)
     foot_vel_world_mps: np.ndarray  # (N, 4, 3)
     foot_force_n: np.ndarray  # (N, 4) max over substeps
+    foot_net_force_n: np.ndarray  # (N, 4, 3) world frame, on the ground (- on the foot), last substep
+    foot_stumble: np.ndarray  # (N, 4) bool, any substep (STUMBLE_FORCE_RATIO)
     base_contact: np.ndarray  # (N,) bool, any substep
     thigh_contact: np.ndarray  # (N, 4) bool, any substep
 
@@ -58,7 +67,8 @@ class PhysicsBackend(Protocol):
 
 
 def add_contact_sensors(spec: mujoco.MjSpec) -> None:
-    """Contact sensors (found count) on the base and thighs: the rollout API returns no mjData.contact."""
+    """Contact sensors on the base and thighs (found count) and on the feet (net force, world
+    frame): the rollout API returns no mjData.contact."""
     for body in CONTACT_BODIES:
         spec.add_sensor(
             name=body + "_contact",
@@ -67,6 +77,21 @@ def add_contact_sensors(spec: mujoco.MjSpec) -> None:
             objname=body,
             intprm=[1, 0, 1],  # data = found; no reduction; one slot
         )
+    for foot in C.FOOT_NAMES:
+        spec.add_sensor(
+            name=foot + "_net_force",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_BODY,
+            objname=foot,
+            intprm=[2, 3, 1],  # data = force; reduce = net force, in the world frame; one slot
+        )
+
+
+def stumbling(net_force_n: np.ndarray) -> np.ndarray:
+    """(..., 3) net contact forces of feet -> (...) bool: mostly horizontal (STUMBLE_FORCE_RATIO)."""
+    horizontal = np.linalg.norm(net_force_n[..., :2], axis=-1)
+    vertical = np.abs(net_force_n[..., 2])
+    return (horizontal > STUMBLE_FORCE_RATIO * vertical) & (horizontal > STUMBLE_MIN_FORCE_N)
 
 
 def disable_self_collisions(model: mujoco.MjModel) -> None:
@@ -143,6 +168,7 @@ class MujocoRolloutBackend:
         self._foot_touch = np.array([s[f + "_touch"].start for f in C.FOOT_NAMES])
         self._torque = np.array([s[j + "_torque"].start for j in C.JOINT_NAMES])
         self._contact = np.array([s[b + "_contact"].start for b in CONTACT_BODIES])
+        self._foot_net_force = np.array([s[f + "_net_force"].start + np.arange(3) for f in C.FOOT_NAMES])
         self._qpos = slice(1, 1 + m.nq)
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
 
@@ -213,6 +239,8 @@ class MujocoRolloutBackend:
             foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
             foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),
             foot_force_n=self._out_sensor[:, :, self._foot_touch].max(axis=1),
+            foot_net_force_n=last[:, self._foot_net_force],
+            foot_stumble=stumbling(self._out_sensor[:, :, self._foot_net_force]).any(axis=1),
             base_contact=contacts[:, 0],
             thigh_contact=contacts[:, 1:],
         )

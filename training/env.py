@@ -188,6 +188,7 @@ class Solo12Env(VecEnv):
             foot_vel_xy_world_mps=res.foot_vel_world_mps[:, :, :2],
             foot_contact=filtered_contact,
             thigh_contact=res.thigh_contact,
+            foot_stumble=res.foot_stumble,
             terminated=terminated,
             touchdown_air_time_s=touchdown_air_time,
         )

@@ -44,6 +44,7 @@ class RewardState:
     foot_vel_xy_world_mps: np.ndarray  # (N, 4, 2)
     foot_contact: np.ndarray  # (N, 4) bool, filtered (this or last step)
     thigh_contact: np.ndarray  # (N, 4) bool
+    foot_stumble: np.ndarray  # (N, 4) bool, net contact force mostly horizontal (backend.stumbling)
     terminated: np.ndarray  # (N,) bool, ended by a fall (not by a time-out)
     touchdown_air_time_s: np.ndarray  # (N, 4) swing time of feet that touched down this step, else 0
 
@@ -126,6 +127,11 @@ def cost_collision(s: RewardState) -> np.ndarray:
     return np.sum(s.thigh_contact, axis=1).astype(np.float64)
 
 
+def cost_stumble(s: RewardState) -> np.ndarray:
+    """Feet pushing into a vertical face (legged_gym's stumble term, per foot, not any-foot)."""
+    return np.sum(s.foot_stumble, axis=1).astype(np.float64)
+
+
 def cost_collision_tunnel(s: RewardState) -> np.ndarray:
     """Same count; own term so the trench table can soften it (paper: -0.02 vs -1)."""
     return cost_collision(s)
@@ -195,5 +201,6 @@ REWARD_TERMS: dict[str, TermFn] = {
         cost_torques,
         reward_lin_vel_x_in_tunnel_bridge,
         reward_feet_air_time,
+        cost_stumble,
     )
 }

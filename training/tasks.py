@@ -150,6 +150,14 @@ CLEARANCE_ON_FACES = (
 )
 
 
+# The stumble experiment's term, on every terrain class: a foot whose net contact force is mostly
+# horizontal (training/backend.py, stumbling). Driving the training matrix (rows 0-4, 2 envs per
+# tile, 10 s) with the shipped adaptive 4450 flags it on 3.0 % of the steps on stairs up and
+# 1.8 % on obstacles, 0.01 % on smooth slopes and trench, 0 on bridges. -10 is legged_gym's
+# stumble-to-tracking proportion (-1 against 1) in this table's units (tracking 10).
+STUMBLE_ON = (("cost_stumble", -10.0),)
+
+
 def _task(name: str, iterations: int, description: str, ppo: dict = PPO_CPU, **env_kw) -> TaskConfig:
     return TaskConfig(
         name=name, env=EnvConfig(**env_kw), ppo=ppo, iterations=iterations, description=description
@@ -193,6 +201,17 @@ TASKS: dict[str, TaskConfig] = {
         obs_terms=FULL_TERMS,
         reward_overrides=AIR_TIME_ON,
         class_reward_overrides=CLEARANCE_ON_FACES,
+        terrain="matrix",
+        terrain_env_shares=MATRIX_ENV_SHARES,
+        adaptive_rewards=True,
+    ),
+    "adaptive_stumble": _task(
+        "adaptive_stumble",
+        5000,
+        "Experiment (issue 13): adaptive, with a cost on feet pushing into vertical faces, where "
+        "PyBullet stops feet that MuJoCo lets slide up (training/README.md).",
+        obs_terms=FULL_TERMS,
+        reward_overrides=AIR_TIME_ON + STUMBLE_ON,
         terrain="matrix",
         terrain_env_shares=MATRIX_ENV_SHARES,
         adaptive_rewards=True,
