@@ -257,3 +257,19 @@ def test_stumble_is_a_mostly_horizontal_foot_force_and_costs_per_foot():
     assert 1.25 < STUMBLE_FORCE_RATIO
     s = make_state(foot_stumble=np.array([[True, False, True, False]]))
     assert T.cost_stumble(s)[0] == 2.0
+
+
+def test_stumble_tasks_differ_from_their_task_by_the_stumble_cost_only():
+    import dataclasses
+
+    from training.tasks import STUMBLE_ON, get_task
+
+    for name in ("adaptive", "heightmap", "baseline"):
+        plain, stumble = get_task(name), get_task(name + "_stumble")
+        assert stumble.name == name + "_stumble"
+        assert stumble.env.reward_overrides == plain.env.reward_overrides + STUMBLE_ON
+        assert dataclasses.replace(stumble.env, reward_overrides=plain.env.reward_overrides) == plain.env
+        assert stumble.ppo == plain.ppo
+        assert (
+            load_scale_tables(overrides=dict(stumble.env.reward_overrides))["stairs"]["cost_stumble"] == -10.0
+        )

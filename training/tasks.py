@@ -205,17 +205,6 @@ TASKS: dict[str, TaskConfig] = {
         terrain_env_shares=MATRIX_ENV_SHARES,
         adaptive_rewards=True,
     ),
-    "adaptive_stumble": _task(
-        "adaptive_stumble",
-        5000,
-        "Experiment (issue 13): adaptive, with a cost on feet pushing into vertical faces, where "
-        "PyBullet stops feet that MuJoCo lets slide up (training/README.md).",
-        obs_terms=FULL_TERMS,
-        reward_overrides=AIR_TIME_ON + STUMBLE_ON,
-        terrain="matrix",
-        terrain_env_shares=MATRIX_ENV_SHARES,
-        adaptive_rewards=True,
-    ),
     "baseline": _task(
         "baseline",
         5000,
@@ -234,6 +223,21 @@ TASKS: dict[str, TaskConfig] = {
         terrain_env_shares=MATRIX_ENV_SHARES,
     ),
 }
+
+
+def _with_stumble(name: str) -> TaskConfig:
+    """Task `name` with the stumble cost. adaptive_stumble is the shipped adaptive bundle's last
+    leg (adaptive 4450 -> 4950); the ablations get the same leg so that they stay comparable."""
+    task = TASKS[name]
+    env = dataclasses.replace(task.env, reward_overrides=task.env.reward_overrides + STUMBLE_ON)
+    description = (
+        f"{task.description} With a cost on feet pushing into vertical faces, where PyBullet stops "
+        "feet that MuJoCo lets slide up (issue 13, training/README.md)."
+    )
+    return dataclasses.replace(task, name=name + "_stumble", env=env, description=description)
+
+
+TASKS.update({name + "_stumble": _with_stumble(name) for name in ("adaptive", "heightmap", "baseline")})
 
 
 def get_task(name: str, **env_overrides) -> TaskConfig:
