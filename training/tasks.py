@@ -1,8 +1,10 @@
 """Typed, frozen task configs: env settings apart from PPO settings; unknown overrides fail.
 
 Tasks: flat, rough, adaptive, and the ablations baseline (no height map, no adaptive rewards) and
-heightmap (height map, no adaptive rewards). The PPO settings are cheaper than the paper's on the
-CPU tasks (measured with `make bench-train`, see `PPO_CPU` below); `PPO_PAPER` keeps the paper's.
+heightmap (height map, no adaptive rewards); each of these three also as <task>_stumble, with a
+cost on feet pushing into vertical faces; and the adaptive_clearance experiment. The PPO
+settings are cheaper than the paper's on the CPU tasks (measured with `make bench-train`, see
+`PPO_CPU` below); `PPO_PAPER` keeps the paper's.
 """
 
 import dataclasses
@@ -150,7 +152,8 @@ CLEARANCE_ON_FACES = (
 )
 
 
-# The stumble experiment's term, on every terrain class: a foot whose net contact force is mostly
+# The stumble cost of the *_stumble tasks (policies/solo12_adaptive is adaptive_stumble), on every
+# terrain class: a foot whose net contact force is mostly
 # horizontal (training/backend.py, stumbling). Driving the training matrix (rows 0-4, 2 envs per
 # tile, 10 s) with the shipped adaptive 4450 flags it on 3.0 % of the steps on stairs up and
 # 1.8 % on obstacles, 0.01 % on smooth slopes and trench, 0 on bridges. -10 is legged_gym's

@@ -28,7 +28,7 @@ default:
   reward_lin_vel_x_in_tunnel_bridge: 0.0
   # Not in the paper code: off here, switched on by the CPU tasks (training/tasks.py).
   reward_feet_air_time: 0.0
-  # Not in the paper code: off here, switched on by the adaptive_stumble experiment (tasks.py).
+  # Not in the paper code: off here, switched on by the *_stumble tasks (tasks.py).
   cost_stumble: 0.0
 
 classes:
