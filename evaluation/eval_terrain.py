@@ -9,7 +9,8 @@ terrain curriculum's verdict on each episode: moved up (walked over half a tile)
 half the commanded way); here a fall always counts as moved down. On trench and bridge tiles it
 counts the episodes that entered a corridor and that passed through it, and per type the share
 of steps on the tile's own kind of ground that the classifier labels so (label_rate): the
-figures the training logs under Terrain/<type>/ (training/terrain_diagnostics.py).
+figures the training logs under Terrain/<type>/ (training/terrain_diagnostics.py), and the share
+of steps on which some foot pushes into a vertical face (stumble_rate).
 A blind bundle runs too (its observation has no height map, so no label rates).
 Last line: `episodes=... falls=... moved_up=... moved_down=... trench_moved_up=... bridge_moved_up=...`.
 """
@@ -95,7 +96,7 @@ def main() -> None:
         )
         if "entered" in c:
             line += f" entered={c['entered']:3d} passed={c['passed']:3d}"
-        line += f" label_rate={c['label_rate']:.2f}"
+        line += f" label_rate={c['label_rate']:.2f} stumble_rate={c['stumble_rate']:.4f}"
         print(line)
     keys = ("episodes", "falls", "moved_up", "moved_down")
     total = {key: sum(c[key] for c in per_type.values()) for key in keys}

@@ -204,7 +204,7 @@ class Solo12Env(VecEnv):
             on_own_ground = self.terrain.label_at(res.qpos[:, :2]) == own_class
             all_ids = np.arange(self.num_envs)
             radius = np.linalg.norm(res.qpos[:, :2] - self.curriculum.tile_centres(all_ids), axis=1)
-            self.episodes.observe(radius, on_own_ground, own_label)
+            self.episodes.observe(radius, on_own_ground, own_label, res.foot_stumble.any(axis=1))
 
         log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
         log["Metrics/terminated_frac"] = float(terminated.mean())

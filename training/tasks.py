@@ -153,10 +153,9 @@ CLEARANCE_ON_FACES = (
 
 
 # The stumble cost of the *_stumble tasks (policies/solo12_adaptive is adaptive_stumble), on every
-# terrain class: a foot whose net contact force is mostly
-# horizontal (training/backend.py, stumbling). Driving the training matrix (rows 0-4, 2 envs per
-# tile, 10 s) with the shipped adaptive 4450 flags it on 3.0 % of the steps on stairs up and
-# 1.8 % on obstacles, 0.01 % on smooth slopes and trench, 0 on bridges. -10 is legged_gym's
+# terrain class: a foot whose net contact force is mostly horizontal (training/backend.py,
+# stumbling). `make eval-terrain` with adaptive 4450 flags it on 2.2 % of the steps on stairs up
+# and 2.5 % on obstacles, 0.05 % or less on slopes, never on bridges. -10 is legged_gym's
 # stumble-to-tracking proportion (-1 against 1) in this table's units (tracking 10).
 STUMBLE_ON = (("cost_stumble", -10.0),)
 

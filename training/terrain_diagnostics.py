@@ -12,7 +12,9 @@ so a short training run and an evaluation report the same figures:
 - label_rate: of the steps the base stands on ground of the tile's own class (the generator's
   labels: a trench corridor, not the hub; a stair flight, not the platform), the share the
   classifier (before the training's classification noise) gives that class: how often the
-  adaptive reward tables really apply where they should.
+  adaptive reward tables really apply where they should;
+- stumble_rate: the share of steps on which some foot pushes into a vertical face (its net
+  contact force mostly horizontal, training.backend.stumbling), whether or not a task pays for it.
 """
 
 from __future__ import annotations
@@ -28,17 +30,29 @@ NARROW_TYPES = ("trench", "bridge")
 
 
 class EpisodeTracker:
-    """Per env, over its current episode: deepest radius from the tile centre, label hit counts."""
+    """Per env, over its current episode: deepest radius from the tile centre, label hit counts,
+    stumbling steps."""
 
     def __init__(self, num_envs: int) -> None:
         self.max_radius_m = np.zeros(num_envs)
         self.own_ground_steps = np.zeros(num_envs, dtype=np.int64)
         self.label_hits = np.zeros(num_envs, dtype=np.int64)
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.stumble_steps = np.zeros(num_envs, dtype=np.int64)
 
-    def observe(self, radius_m: np.ndarray, on_own_ground: np.ndarray, own_label: np.ndarray | None) -> None:
+    def observe(
+        self,
+        radius_m: np.ndarray,
+        on_own_ground: np.ndarray,
+        own_label: np.ndarray | None,
+        stumbling: np.ndarray,
+    ) -> None:
         """One step of every env: base radius from its tile centre, whether the ground under the
-        base has the tile's class, whether the classifier gave that class (None: not classified)."""
+        base has the tile's class, whether the classifier gave that class (None: not classified),
+        whether some foot stumbled."""
         np.maximum(self.max_radius_m, radius_m, out=self.max_radius_m)
+        self.steps += 1
+        self.stumble_steps += stumbling
         if own_label is None:
             return
         self.own_ground_steps += on_own_ground
@@ -51,12 +65,20 @@ class EpisodeTracker:
             "passed": self.max_radius_m[env_ids] > RADIAL_OUTER_M,
             "own_ground_steps": self.own_ground_steps[env_ids].copy(),
             "label_hits": self.label_hits[env_ids].copy(),
+            "steps": self.steps[env_ids].copy(),
+            "stumble_steps": self.stumble_steps[env_ids].copy(),
         }
         return out
 
     def reset(self, env_ids: np.ndarray) -> None:
         """New episodes for env_ids."""
-        for array in (self.max_radius_m, self.own_ground_steps, self.label_hits):
+        for array in (
+            self.max_radius_m,
+            self.own_ground_steps,
+            self.label_hits,
+            self.steps,
+            self.stumble_steps,
+        ):
             array[env_ids] = 0
 
 
@@ -82,11 +104,12 @@ class TypeTally:
             s["falls"] += int(fell[mine].sum())
             s["moved_up"] += int(moved_up[mine].sum())
             s["moved_down"] += int(moved_down[mine].sum())
-            for key in ("entered", "passed", "own_ground_steps", "label_hits"):
+            for key in ("entered", "passed", "own_ground_steps", "label_hits", "steps", "stumble_steps"):
                 s[key] += int(episode[key][mine].sum())
 
     def rows(self) -> dict[str, dict[str, float]]:
-        """Per type: the COUNT_KEYS counts (entered/passed for trench and bridge only) and label rates."""
+        """Per type: the COUNT_KEYS counts (entered/passed for trench and bridge only), label and
+        stumble rates."""
         out = {}
         for kind, s in sorted(self.sums.items()):
             row: dict[str, float] = {k: s[k] for k in COUNT_KEYS if k not in ("entered", "passed")}
@@ -94,6 +117,7 @@ class TypeTally:
                 row["entered"] = s["entered"]
                 row["passed"] = s["passed"]
             row["label_rate"] = _rate(s["label_hits"], s["own_ground_steps"])
+            row["stumble_rate"] = _rate(s["stumble_steps"], s["steps"])
             out[kind] = row
         return out
 
@@ -118,6 +142,10 @@ def episode_values(
         if kind in NARROW_TYPES:
             out[prefix + "entered"] = episode["entered"][mine].astype(np.float32)
             out[prefix + "passed"] = episode["passed"][mine].astype(np.float32)
+        lived = episode["steps"][mine]
+        out[prefix + "stumble_rate"] = (episode["stumble_steps"][mine] / np.maximum(lived, 1)).astype(
+            np.float32
+        )
         steps = episode["own_ground_steps"][mine]
         if np.any(steps > 0):
             hits = episode["label_hits"][mine]
