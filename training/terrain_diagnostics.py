@@ -33,12 +33,12 @@ class EpisodeTracker:
     """Per env, over its current episode: deepest radius from the tile centre, label hit counts,
     stumbling steps."""
 
+    COUNTERS = ("own_ground_steps", "label_hits", "steps", "stumble_steps")  # step counts per env
+
     def __init__(self, num_envs: int) -> None:
         self.max_radius_m = np.zeros(num_envs)
-        self.own_ground_steps = np.zeros(num_envs, dtype=np.int64)
-        self.label_hits = np.zeros(num_envs, dtype=np.int64)
-        self.steps = np.zeros(num_envs, dtype=np.int64)
-        self.stumble_steps = np.zeros(num_envs, dtype=np.int64)
+        for name in self.COUNTERS:
+            setattr(self, name, np.zeros(num_envs, dtype=np.int64))
 
     def observe(
         self,
@@ -63,23 +63,15 @@ class EpisodeTracker:
         out = {
             "entered": self.max_radius_m[env_ids] > RADIAL_INNER_M + ENTERED_DEPTH_M,
             "passed": self.max_radius_m[env_ids] > RADIAL_OUTER_M,
-            "own_ground_steps": self.own_ground_steps[env_ids].copy(),
-            "label_hits": self.label_hits[env_ids].copy(),
-            "steps": self.steps[env_ids].copy(),
-            "stumble_steps": self.stumble_steps[env_ids].copy(),
         }
+        out.update({name: getattr(self, name)[env_ids] for name in self.COUNTERS})  # copies
         return out
 
     def reset(self, env_ids: np.ndarray) -> None:
         """New episodes for env_ids."""
-        for array in (
-            self.max_radius_m,
-            self.own_ground_steps,
-            self.label_hits,
-            self.steps,
-            self.stumble_steps,
-        ):
-            array[env_ids] = 0
+        self.max_radius_m[env_ids] = 0
+        for name in self.COUNTERS:
+            getattr(self, name)[env_ids] = 0
 
 
 class TypeTally:
@@ -104,7 +96,7 @@ class TypeTally:
             s["falls"] += int(fell[mine].sum())
             s["moved_up"] += int(moved_up[mine].sum())
             s["moved_down"] += int(moved_down[mine].sum())
-            for key in ("entered", "passed", "own_ground_steps", "label_hits", "steps", "stumble_steps"):
+            for key in ("entered", "passed") + EpisodeTracker.COUNTERS:
                 s[key] += int(episode[key][mine].sum())
 
     def rows(self) -> dict[str, dict[str, float]]:
