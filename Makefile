@@ -23,7 +23,7 @@ TERRAIN_POLICY ?= $(if $(filter command line,$(origin POLICY)),$(POLICY),policie
 SIM_POLICY_ARG := $(if $(filter command line,$(origin POLICY)),--policy $(POLICY))
 SIM ?= mujoco
 
-.PHONY: setup demo sim teleop drive-check test lint train train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap stress \
+.PHONY: setup demo sim teleop drive-check test lint train train-gpus gpu-check train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap stress \
 	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(SOURCE_PTH_STAMP) $(WS_STAMP)
@@ -66,6 +66,18 @@ lint: setup
 
 train: setup
 	$(PY) -m training.train --task $(TASK) $(ARGS)
+
+# Data-parallel PPO on GPUS GPUs of this machine: rsl_rl's multi-GPU runner under torchrun, each
+# rank MuJoCo Warp on its own GPU (training/distributed.py). ARGS as for make train.
+GPUS ?= 1
+train-gpus: setup
+	$(VENV)/bin/torchrun --standalone --nproc-per-node $(GPUS) -m training.train --task $(TASK) \
+		--backend warp --device cuda $(ARGS)
+
+# On a machine with an NVIDIA GPU: Warp bench-train at 1024/4096/16384 envs, the flat task trained
+# on the GPU and scored, bench-host and bench-loop; last line key=value (scripts/gpu_check.sh).
+gpu-check:
+	bash scripts/gpu_check.sh $(ARGS)
 
 # Writes the learned terrain classifier's shipped weights (solo12_terrain_classifier/weights/) unless ARGS="--out PATH".
 train-classifier: setup

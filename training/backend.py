@@ -1,8 +1,8 @@
 """Physics backends of the vectorised env: N SOLO12s stepped in batch, read back from sensors only.
 
 The env talks to a backend through `PhysicsBackend` (set states, step joint targets for one policy
-step, read `StepResult`), so a MuJoCo Warp backend for CUDA can replace the CPU one without
-touching the env. The CPU backend uses one persistent `mujoco.rollout.Rollout` thread pool with
+step, read `StepResult`), so the MuJoCo Warp backend (training/warp_backend.py) replaces the CPU
+one without touching the env. The CPU backend uses one persistent `mujoco.rollout.Rollout` thread pool with
 one MjData per thread; the position actuators of the model are the PD law with the torque limit,
 evaluated every physics step, so ctrl = joint targets q* held for `decimation` steps.
 """
@@ -52,6 +52,9 @@ class PhysicsBackend(Protocol):
     num_envs: int
     decimation: int
     physics_dt_s: float
+    # True: every env steps on the same model structure (Warp), so the env gives each env a
+    # friction/mass variant only; False: also the model of its terrain family (CPU).
+    one_model_for_all_envs: bool
 
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
 
@@ -107,6 +110,42 @@ def disable_self_collisions(model: mujoco.MjModel) -> None:
     model.geom_conaffinity[:] = np.where(world, 1, 0)
 
 
+class SensorReadout:
+    """Where each reading sits in a model's sensordata, and the batch `StepResult` of one policy
+    step from it: every backend reads the same sensors the same way."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        s = mujoco_model.sensor_slices(model)
+        self._foot_pos = [s[f + "_pos"] for f in C.FOOT_NAMES]
+        self._foot_vel = [s[f + "_vel"] for f in C.FOOT_NAMES]
+        self._foot_touch = np.array([s[f + "_touch"].start for f in C.FOOT_NAMES])
+        self._torque = np.array([s[j + "_torque"].start for j in C.JOINT_NAMES])
+        self._contact = np.array([s[b + "_contact"].start for b in CONTACT_BODIES])
+        self._foot_net_force = np.array([s[f + "_net_force"].start + np.arange(3) for f in C.FOOT_NAMES])
+
+    def result(self, qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray) -> StepResult:
+        """qpos (N, nq), qvel (N, nv) after the step; sensors (N, substeps, nsensordata)."""
+        last = sensors[:, -1]
+        contacts = sensors[:, :, self._contact].max(axis=1) > 0.5
+        # Base velocities from the state, not the sensors: mj_step evaluates sensors before it
+        # integrates, so sensordata lags the returned state by one physics step. The free joint's
+        # linear velocity is in the world frame, its angular velocity in the base frame.
+        return StepResult(
+            qpos=qpos,
+            qvel=qvel,
+            base_lin_vel_local_mps=rotate_world_to_base(qpos[:, 3:7], qvel[:, :3]),
+            base_gyro_radps=qvel[:, 3:6].copy(),
+            joint_torque_nm=last[:, self._torque],
+            foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
+            foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),
+            foot_force_n=sensors[:, :, self._foot_touch].max(axis=1),
+            foot_net_force_n=last[:, self._foot_net_force],
+            foot_stumble=stumbling(sensors[:, :, self._foot_net_force]).any(axis=1),
+            base_contact=contacts[:, 0],
+            thigh_contact=contacts[:, 1:],
+        )
+
+
 def _layout(model: mujoco.MjModel) -> tuple[int, ...]:
     """What an MjData's memory layout depends on, beyond the size signature all variants share."""
     return (model.nbody, model.ngeom, model.nmocap, model.nhfield, model.nhfielddata, model.nmesh)
@@ -119,6 +158,8 @@ class MujocoRolloutBackend:
     rollout needs its MjData to match the models it steps, so envs whose models differ in
     layout (a family with extra static geoms) are stepped in one rollout call per layout.
     """
+
+    one_model_for_all_envs = False
 
     def __init__(
         self, models: list[mujoco.MjModel], num_envs: int, decimation: int, nthread: int = 2
@@ -162,13 +203,7 @@ class MujocoRolloutBackend:
         self._ctrl[:, :, m.nu :] = m.body_pos[mocap_bodies].ravel()
         self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
         self.set_model_variant(np.arange(num_envs), np.zeros(num_envs, dtype=np.int64))
-        s = mujoco_model.sensor_slices(m)
-        self._foot_pos = [s[f + "_pos"] for f in C.FOOT_NAMES]
-        self._foot_vel = [s[f + "_vel"] for f in C.FOOT_NAMES]
-        self._foot_touch = np.array([s[f + "_touch"].start for f in C.FOOT_NAMES])
-        self._torque = np.array([s[j + "_torque"].start for j in C.JOINT_NAMES])
-        self._contact = np.array([s[b + "_contact"].start for b in CONTACT_BODIES])
-        self._foot_net_force = np.array([s[f + "_net_force"].start + np.arange(3) for f in C.FOOT_NAMES])
+        self.readout = SensorReadout(m)
         self._qpos = slice(1, 1 + m.nq)
         self._qvel = slice(1 + m.nq, 1 + m.nq + m.nv)
 
@@ -223,27 +258,8 @@ class MujocoRolloutBackend:
                 self._out_state[ids] = out_state
                 self._out_sensor[ids] = out_sensor
         self.state[:] = self._out_state[:, -1]
-        last = self._out_sensor[:, -1]
-        contacts = self._out_sensor[:, :, self._contact].max(axis=1) > 0.5
-        qpos = self.state[:, self._qpos].copy()
-        qvel = self.state[:, self._qvel].copy()
-        # Base velocities from the state, not the sensors: mj_step evaluates sensors before it
-        # integrates, so sensordata lags the returned state by one physics step. The free joint's
-        # linear velocity is in the world frame, its angular velocity in the base frame.
-        return StepResult(
-            qpos=qpos,
-            qvel=qvel,
-            base_lin_vel_local_mps=rotate_world_to_base(qpos[:, 3:7], qvel[:, :3]),
-            base_gyro_radps=qvel[:, 3:6].copy(),
-            joint_torque_nm=last[:, self._torque],
-            foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
-            foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),
-            foot_force_n=self._out_sensor[:, :, self._foot_touch].max(axis=1),
-            foot_net_force_n=last[:, self._foot_net_force],
-            foot_stumble=stumbling(self._out_sensor[:, :, self._foot_net_force]).any(axis=1),
-            base_contact=contacts[:, 0],
-            thigh_contact=contacts[:, 1:],
-        )
+        qpos, qvel = self.state[:, self._qpos].copy(), self.state[:, self._qvel].copy()
+        return self.readout.result(qpos, qvel, self._out_sensor)
 
     def close(self) -> None:
         if self._rollout is not None:

@@ -1,5 +1,8 @@
 """`make bench-train`: env collection and end-to-end PPO throughput of the flat task, 1024 envs.
 
+    make bench-train                                                # CPU MuJoCo, PPO on the CPU
+    make bench-train ARGS="--backend warp --device cuda --envs 4096"  # MuJoCo Warp and PPO on a GPU
+
 Collection = env.step with the policy's actions (inference included), as in the runner's rollout.
 End-to-end = OnPolicyRunner.learn iterations (collection + GAE + PPO update), after one warm-up
 iteration. Prints where the time goes (physics, env bookkeeping, policy, update), then
@@ -14,7 +17,7 @@ import time
 import torch
 from solo12_description import mujoco_model
 
-from training.env import Solo12Env
+from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.tasks import PPO_PAPER, get_task
 from training.train import make_runner
 
@@ -62,9 +65,15 @@ def main() -> None:
         choices=mujoco_model.COLLISION_MODELS,
         help="robot collision geometry (default: the task's)",
     )
+    p.add_argument("--backend", default="mujoco", choices=PHYSICS_BACKENDS, help="physics engine")
+    p.add_argument("--device", default="cpu", help="PPO's torch device, and Warp's with --backend warp")
     args = p.parse_args()
     torch.set_num_threads(args.torch_threads)
-    overrides = {"num_envs": args.envs, "nthread": args.threads}
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        p.error(f"--device {args.device}: this torch ({torch.__version__}) sees no CUDA device")
+    overrides = {"num_envs": args.envs, "nthread": args.threads, "physics_backend": args.backend}
+    if args.backend == "warp":
+        overrides["physics_device"] = args.device
     if args.collision_model:
         overrides["collision_model"] = args.collision_model
     task = get_task(args.task, **overrides)
@@ -72,7 +81,7 @@ def main() -> None:
         task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
     env = Solo12Env(task.env)
     with contextlib.redirect_stdout(io.StringIO()):
-        runner = make_runner(task, env, None, None, update_threads=args.update_threads)
+        runner = make_runner(task, env, None, None, update_threads=args.update_threads, device=args.device)
         if args.actor_from:
             runner.load(args.actor_from, load_cfg={"actor": True, "critic": True})
     policy = runner.alg
@@ -80,12 +89,15 @@ def main() -> None:
     timed = _TimedBackend(env.backend)
     env.backend = timed
     obs = env.get_observations()
+    with torch.inference_mode():  # the first step compiles Warp's kernels and captures its graph
+        obs, _, _, _ = env.step(policy.actor(obs.to(args.device)).to(env.device))
+    timed.seconds = 0.0
     act_s = 0.0
     t0 = time.perf_counter()
     with torch.inference_mode():
         for _ in range(args.steps):
             ta = time.perf_counter()
-            actions = policy.actor(obs, stochastic_output=True)
+            actions = policy.actor(obs.to(args.device), stochastic_output=True).to(env.device)
             act_s += time.perf_counter() - ta
             obs, _, _, _ = env.step(actions)
     collect_s = time.perf_counter() - t0
@@ -105,11 +117,13 @@ def main() -> None:
     per_step_ms = 1e3 * collect_s / args.steps
     print(
         f"task={args.task} collision_model={task.env.collision_model} envs={args.envs} "
+        f"backend={args.backend} device={args.device} "
         f"rollout_threads={args.threads} torch_threads={args.torch_threads}"
     )
     print(f"actor={task.ppo['actor']['hidden_dims']} critic={task.ppo['critic']['hidden_dims']}")
     print(f"env step (batch of {args.envs}): {per_step_ms:.2f} ms")
-    print(f"  physics (rollout, {task.env.decimation} substeps): {1e3 * physics_s / args.steps:.2f} ms")
+    engine = "rollout" if args.backend == "mujoco" else "warp"
+    print(f"  physics ({engine}, {task.env.decimation} substeps): {1e3 * physics_s / args.steps:.2f} ms")
     print(f"  policy inference:                {1e3 * act_s / args.steps:.2f} ms")
     bookkeeping_ms = per_step_ms - 1e3 * (physics_s + act_s) / args.steps
     print(f"  env bookkeeping (obs, rewards, resets): {bookkeeping_ms:.2f} ms")

@@ -10,6 +10,7 @@ contact, |roll| > 2 rad) are kept apart from time-outs (extras["time_outs"]) so 
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import torch
 from rsl_rl.env import VecEnv
@@ -37,6 +38,7 @@ from training.terrain_curriculum import TerrainCurriculum, make_terrain
 from training.terrain_diagnostics import EpisodeTracker, episode_values
 
 FOOT_CONTACT_FORCE_N = 1.0
+PHYSICS_BACKENDS = ("mujoco", "warp")  # EnvConfig.physics_backend
 
 
 @dataclass(frozen=True)
@@ -67,23 +69,11 @@ class Solo12Env(VecEnv):
             self.terrain, cfg.num_envs, self.rng, cfg.episode_length_s, env_shares=shares
         )
         if backend is None:
-            # One model per terrain model family (the static boxes of discrete-obstacle tiles are
-            # only in their envs' models), each with its friction variants.
-            variants = []
-            for family in self.terrain.model_families:
-                spec = mujoco_model.build_spec(
-                    floor=self.terrain.has_plane,
-                    timestep_s=cfg.physics_dt_s,
-                    collision_model=cfg.collision_model,
-                )
-                self.terrain.attach_to_spec(spec, family)
-                add_contact_sensors(spec)
-                model = spec.compile()
-                disable_self_collisions(model)
-                variants += make_model_variants(model, cfg.randomisation, self.rng)
-            backend = MujocoRolloutBackend(variants, cfg.num_envs, cfg.decimation, cfg.nthread)
+            backend = self._make_backend(cfg)
         self.backend = backend
-        families = len(self.terrain.model_families)
+        # CPU MuJoCo: one model per terrain family, each env on its family's; Warp: one for all.
+        self._per_env_family = not getattr(backend, "one_model_for_all_envs", False)
+        families = len(self.terrain.model_families) if self._per_env_family else 1
         self.variants_per_family = max(1, len(getattr(backend, "models", [None])) // families)
         self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng)
         self.resample_steps = max(1, int(round(cfg.commands.resample_period_s / self.dt_s)))
@@ -266,6 +256,42 @@ class Solo12Env(VecEnv):
         self.curriculum.cols[:] = cols
         self._start_all_episodes()
 
+    def _make_backend(self, cfg: EnvConfig) -> PhysicsBackend:
+        """The physics of cfg.physics_backend, each model with its friction/mass variants."""
+        if cfg.physics_backend not in PHYSICS_BACKENDS:
+            raise ValueError(f"physics_backend {cfg.physics_backend!r}: expected one of {PHYSICS_BACKENDS}")
+        warp = cfg.physics_backend == "warp"
+        if not warp and cfg.physics_device != "cpu":
+            raise ValueError(f"physics_device {cfg.physics_device!r}: the mujoco backend runs on the CPU")
+
+        def compiled(family: str | None) -> mujoco.MjModel:
+            spec = mujoco_model.build_spec(
+                floor=self.terrain.has_plane,
+                timestep_s=cfg.physics_dt_s,
+                collision_model=cfg.collision_model,
+                friction_model="elliptic" if warp else "noslip",
+            )
+            if family is None:
+                self.terrain.attach_union_to_spec(spec)
+            else:
+                self.terrain.attach_to_spec(spec, family)
+            add_contact_sensors(spec)
+            model = spec.compile()
+            disable_self_collisions(model)
+            return model
+
+        if warp:
+            from training.warp_backend import MujocoWarpBackend  # warp only where it is asked for
+
+            variants = make_model_variants(compiled(None), cfg.randomisation, self.rng)
+            return MujocoWarpBackend(variants, cfg.num_envs, cfg.decimation, device=cfg.physics_device)
+        # One model per terrain model family (the static boxes of discrete-obstacle tiles are
+        # only in their envs' models), each with its friction variants.
+        variants = []
+        for family in self.terrain.model_families:
+            variants += make_model_variants(compiled(family), cfg.randomisation, self.rng)
+        return MujocoRolloutBackend(variants, cfg.num_envs, cfg.decimation, cfg.nthread)
+
     def close(self) -> None:
         self.backend.close()
 
@@ -328,8 +354,8 @@ class Solo12Env(VecEnv):
         qvel[:, :3] = self.rng.uniform(-0.3, 0.3, (n, 3))
         self.backend.set_state(env_ids, qpos, qvel)
         per_family = self.variants_per_family
-        if per_family > 1 or len(self.terrain.model_families) > 1:
-            family = self.terrain.families_of(self.curriculum.cols[env_ids])
+        if per_family > 1 or (self._per_env_family and len(self.terrain.model_families) > 1):
+            family = self.terrain.families_of(self.curriculum.cols[env_ids]) if self._per_env_family else 0
             self.backend.set_model_variant(env_ids, family * per_family + self.rng.integers(0, per_family, n))
         self._episode_step[env_ids] = 0
         self._lived_steps[env_ids] = 0

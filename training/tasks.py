@@ -40,6 +40,11 @@ class EnvConfig:
     # bundle trained on primitives walks on the meshes too (eval_mujoco scores every bundle on the
     # plane against the meshes).
     collision_model: str = "primitives"
+    # Physics engine (training/env.py PHYSICS_BACKENDS): "mujoco" (CPU, mujoco.rollout) or "warp"
+    # (MuJoCo Warp on physics_device, "cuda:0" or Warp's "cpu"; elliptic friction cones, one
+    # terrain model for every env: training/warp_backend.py).
+    physics_backend: str = "mujoco"
+    physics_device: str = "cpu"
     adaptive_rewards: bool = False
     reward_overrides: tuple[tuple[str, float], ...] = ()
     # Per-class changes on top of rewards.yaml's class tables ((class, ((term, scale), ...)), ...);

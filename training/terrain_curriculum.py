@@ -51,6 +51,10 @@ class FlatTerrain:
     def attach_to_spec(self, spec, family: str = "kits") -> None:
         pass  # build_spec(floor=True) already has the plane
 
+    def attach_union_to_spec(self, spec) -> None:
+        """One model for every env: with one model family, that family's."""
+        self.attach_to_spec(spec, "kits")
+
     def families_of(self, cols: np.ndarray) -> np.ndarray:
         return np.zeros(len(cols), dtype=np.int64)
 
@@ -130,11 +134,20 @@ class MatrixTerrain:
         mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
         self.kits.add_to_spec(spec)
         if family != "kits":
-            types = self.matrix.tile_types
-            tiles = zip(*np.nonzero(types == family), strict=True)
-            boxes = [b for r, c in tiles for b in self.matrix.tile_boxes[r][c]]
-            names = add_boxes_to_mjspec(spec, boxes, name_prefix=f"{family}_box")
-            mujoco_model.use_ground_contacts(spec, names)
+            self._add_static_boxes(spec, family)
+
+    def attach_union_to_spec(self, spec) -> None:
+        """One model for every env (MuJoCo Warp steps all worlds with one structure): the
+        heightfield, the kits and the static boxes of every family, each on its own tiles."""
+        self.attach_to_spec(spec, "kits")
+        for family in self.model_families[1:]:
+            self._add_static_boxes(spec, family)
+
+    def _add_static_boxes(self, spec, family: str) -> None:
+        tiles = zip(*np.nonzero(self.matrix.tile_types == family), strict=True)
+        boxes = [b for r, c in tiles for b in self.matrix.tile_boxes[r][c]]
+        names = add_boxes_to_mjspec(spec, boxes, name_prefix=f"{family}_box")
+        mujoco_model.use_ground_contacts(spec, names)
 
     def families_of(self, cols: np.ndarray) -> np.ndarray:
         """Index into model_families of the model family envs on these columns use."""

@@ -1,6 +1,8 @@
 """`make train TASK=...`: PPO (rsl_rl OnPolicyRunner) on the SOLO12 env, then export a policy bundle.
 
     python -m training.train --task flat [--iterations N] [--envs N] [--resume logs/.../model_X.pt]
+    python -m training.train --task flat --backend warp --device cuda --envs 4096   # one GPU
+    torchrun --nproc-per-node G -m training.train --task flat --backend warp --device cuda  # G GPUs
 
 TensorBoard logs and checkpoints go to logs/<task>/<time>/ (gitignored); the bundle to
 policies/solo12_<task>/. A tqdm bar replaces rsl_rl's per-iteration console dump (the same
@@ -20,7 +22,15 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 from tqdm import tqdm
 
-from training.env import Solo12Env
+from training.distributed import (
+    SINGLE_PROCESS,
+    Ranks,
+    gather_states,
+    own_state,
+    rank_device,
+    ranks_from_environment,
+)
+from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.export import REPO_ROOT, export_actor, git_commit
 from training.rewards import PenaltyCurriculum
 from training.tasks import TASKS, TaskConfig, get_task
@@ -45,14 +55,16 @@ def make_runner(
     log_dir: Path | None,
     save_interval: int | None,
     update_threads: int | None = None,
+    device: str = "cpu",
 ) -> OnPolicyRunner:
-    """rsl_rl's OnPolicyRunner on the CPU; update_threads: torch threads inside the PPO update only
-    (the physics threads are idle then), None keeps the process setting."""
+    """rsl_rl's OnPolicyRunner with PPO on `device` (the env's tensors stay on the host; the runner
+    moves them); update_threads: torch threads inside the PPO update only (the physics threads
+    are idle then), None keeps the process setting."""
     cfg = copy.deepcopy(task.ppo)
     if save_interval is not None:
         cfg["save_interval"] = save_interval
     cfg["run_name"] = task.name
-    runner = OnPolicyRunner(env, cfg, str(log_dir) if log_dir else None, device="cpu")
+    runner = OnPolicyRunner(env, cfg, str(log_dir) if log_dir else None, device=device)
     if update_threads is not None:
         runner.alg.update = _with_torch_threads(runner.alg.update, update_threads)
     return runner
@@ -89,25 +101,61 @@ def install_progress_hooks(runner: OnPolicyRunner, env: Solo12Env, bar: tqdm) ->
     runner.logger.log = log
 
 
-def install_checkpoint_state(runner: OnPolicyRunner, env: Solo12Env) -> None:
-    """Every checkpoint the runner writes also holds the env's state (curriculum tiles, RNGs)."""
+def _rank_state(env: Solo12Env, device: str) -> dict:
+    """This process's part of a checkpoint besides PPO's: env (curriculum tiles, RNG), torch RNGs."""
+    state = {"env_state": env.state_dict(), "torch_rng_state": torch.get_rng_state()}
+    if device.startswith("cuda"):
+        state["cuda_rng_state"] = torch.cuda.get_rng_state(device)
+    return state
+
+
+def _restore_rank_state(env: Solo12Env, state: dict, device: str) -> int:
+    moved = env.load_state_dict(state["env_state"])
+    torch.set_rng_state(state["torch_rng_state"])
+    if device.startswith("cuda") and "cuda_rng_state" in state:
+        torch.cuda.set_rng_state(state["cuda_rng_state"], device)
+    return moved
+
+
+def install_checkpoint_state(runner: OnPolicyRunner, env: Solo12Env, ranks: Ranks = SINGLE_PROCESS) -> None:
+    """Every checkpoint the runner writes also holds the env's state (curriculum tiles, RNGs); under
+    torchrun every rank's, gathered after the log of each iteration rank 0 saves at."""
     original_save = runner.save
+    gathered: dict[str, list[dict]] = {}
+    if ranks.distributed:
+        original_log = runner.logger.log
+        save_every = int(runner.cfg["save_interval"])
+
+        def log(it: int, **kw) -> None:
+            original_log(it=it, **kw)
+            if it % save_every == 0 or it == kw["total_it"] - 1:  # the runner's save iterations
+                gathered["rank_states"] = gather_states(_rank_state(env, runner.device), ranks)
+
+        runner.logger.log = log
 
     def save(path: str, infos: dict | None = None) -> None:
         infos = dict(infos or {})
-        infos["env_state"] = env.state_dict()
-        infos["torch_rng_state"] = torch.get_rng_state()
+        infos.update(_rank_state(env, runner.device))
+        if ranks.distributed:
+            infos["rank_states"] = gathered["rank_states"]
         original_save(path, infos)
 
     runner.save = save
 
 
-def resume_from(runner: OnPolicyRunner, env: Solo12Env, checkpoint: str) -> None:
-    """PPO state from the checkpoint, and the env's curriculum and RNGs where it has them."""
-    infos = runner.load(checkpoint) or {}
-    if "env_state" in infos:
-        moved = env.load_state_dict(infos["env_state"])
-        torch.set_rng_state(infos["torch_rng_state"])
+def resume_from(
+    runner: OnPolicyRunner, env: Solo12Env, checkpoint: str, ranks: Ranks = SINGLE_PROCESS
+) -> None:
+    """PPO state from the checkpoint, and the env's curriculum and RNGs where it has them (under
+    torchrun this rank's)."""
+    infos = runner.load(checkpoint, map_location=runner.device) or {}
+    state = infos
+    if ranks.distributed and "rank_states" in infos:
+        state, note = own_state(infos["rank_states"], ranks)
+        if note:
+            print(f"{checkpoint}: {note}")
+    if "env_state" in state:
+        moved = _restore_rank_state(env, state, runner.device)
         if moved:
             print(f"{checkpoint}: {moved} envs moved to another terrain type for this task's env shares")
     else:
@@ -130,11 +178,19 @@ def train(
     torch_threads: int = 1,
     init_from: Path | None = None,
     full_penalties: bool = False,
+    backend: str = "mujoco",
+    device: str = "cpu",
 ) -> tuple[Path, int, float]:
     # One torch thread: on this shared 2-core machine a 2-thread torch matmul waits at OpenMP
     # barriers and runs ~10x slower than one thread (measured 2.5 ms vs 0.22 ms for 1536x48x128).
     torch.set_num_threads(torch_threads)
-    overrides = {"nthread": threads}
+    ranks = ranks_from_environment()
+    device = rank_device(device, ranks)
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise ValueError(f"--device {device}: this torch ({torch.__version__}) sees no CUDA device")
+    overrides = {"nthread": threads, "physics_backend": backend}
+    if backend == "warp":
+        overrides["physics_device"] = device
     if num_envs is not None:
         overrides["num_envs"] = num_envs
     if seed is not None:
@@ -142,6 +198,8 @@ def train(
     if full_penalties:  # e.g. after a warm start from a policy that already met the full penalties
         overrides["penalty_curriculum"] = PenaltyCurriculum(start_iteration=0, ramp_iterations=0)
     task = get_task(task_name, **overrides)
+    if ranks.distributed:  # each rank its own envs, terrain and commands
+        task = dataclasses.replace(task, env=dataclasses.replace(task.env, seed=task.env.seed + ranks.rank))
     torch.manual_seed(task.env.seed)
     iterations = task.iterations if iterations is None else iterations
     start = time.time()
@@ -149,15 +207,16 @@ def train(
     log_dir = log_root / task.name / time.strftime("%Y%m%d-%H%M%S")
     env = Solo12Env(task.env)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the model architecture
-        runner = make_runner(task, env, log_dir, save_interval)
+        runner = make_runner(task, env, log_dir, save_interval, device=device)
     if resume and init_from:
         raise ValueError("--resume continues a run of this task; --init-from starts a new one: pick one")
-    install_checkpoint_state(runner, env)
+    install_checkpoint_state(runner, env, ranks)
     if init_from:
         warm_start(runner, init_from)
     if resume:
-        resume_from(runner, env, resume)
+        resume_from(runner, env, resume, ranks)
     start_it = runner.current_learning_iteration
+    quiet = quiet or ranks.rank != 0  # one progress bar and one bundle: rank 0's
     with tqdm(total=iterations, desc=f"train {task.name}", disable=quiet, mininterval=2.0) as bar:
         install_progress_hooks(runner, env, bar)
         # Random first episode lengths on a resume too: every env starts anew there, and the
@@ -173,14 +232,19 @@ def train(
         "resumed_from": resume,
         "initialised_from": str(init_from) if init_from else None,
         "num_envs": task.env.num_envs,
+        "physics_backend": task.env.physics_backend,
+        "device": device,
+        "world_size": ranks.world_size,
         "wall_min_this_run": round((time.time() - start) / 60.0, 2),
         "log_dir": str(log_dir.relative_to(REPO_ROOT)) if log_dir.is_relative_to(REPO_ROOT) else str(log_dir),
         "config": {"env": _jsonable(task.env), "ppo": _jsonable(task.ppo), "description": task.description},
     }
+    env.close()
+    if ranks.rank != 0:  # the ranks share one policy: rank 0 exports it
+        return out_dir, done_iterations, (time.time() - start) / 60.0
     path = export_actor(runner.alg.get_policy(), out_dir, task.env, info)
     (log_dir / "bundle_info.json").parent.mkdir(parents=True, exist_ok=True)
     (log_dir / "bundle_info.json").write_text(json.dumps({"bundle": str(path)}, indent=2))
-    env.close()
     return path, done_iterations, (time.time() - start) / 60.0
 
 
@@ -203,6 +267,18 @@ def main() -> None:
         help="checkpoint on fewer observation terms (e.g. the flat task's) to widen and start from",
     )
     p.add_argument("--full-penalties", action="store_true", help="penalty factor 1 from iteration 0")
+    p.add_argument(
+        "--backend",
+        default="mujoco",
+        choices=PHYSICS_BACKENDS,
+        help="physics: mujoco (CPU, the default) or warp (MuJoCo Warp on --device)",
+    )
+    p.add_argument(
+        "--device",
+        default="cpu",
+        help="torch device of PPO, and Warp's device with --backend warp (cpu, cuda, cuda:1; "
+        "under torchrun each rank takes cuda:LOCAL_RANK)",
+    )
     args = p.parse_args()
     path, its, wall = train(
         args.task,
@@ -217,7 +293,11 @@ def main() -> None:
         torch_threads=args.torch_threads,
         init_from=args.init_from,
         full_penalties=args.full_penalties,
+        backend=args.backend,
+        device=args.device,
     )
+    if ranks_from_environment().rank != 0:
+        return
     print(f"policy={path} iterations={its} wall_min={wall:.1f}")
 
 
