@@ -12,8 +12,9 @@
 # Default: `make setup` first (the project's venv; needs the package registries).
 # --offline WHEELS: a machine without registries that has Python with CUDA torch (this
 # workplace's GPU machine): the wheels scripts/device_wheels.sh prepared, reassembled from their
-# parts in WHEELS/part*/ and installed into /tmp/site; bench-loop needs the ROS 2 wheels, which
-# are not there, so it is skipped with that reason.
+# parts in WHEELS/part*/ and installed into /tmp/site; bench-loop needs the whole ROS 2 stack,
+# which cannot be carried there (pybullet 3.2.7 has no cp312 wheel; the ROS wheels' closure
+# needs sdists, empy), so it is skipped with that reason.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 offline=""
@@ -95,7 +96,7 @@ if [[ -n $ROS_RUN ]]; then
     summary+=("$key=$(last_value bench_loop.log $key)")
   done
 else
-  echo "bench_loop skipped: --offline has no ROS 2 (the ros-jazzy wheels are not among the carried ones)"
+  echo "bench_loop skipped: --offline has no ROS 2 stack (pybullet 3.2.7 has no cp312 wheel, the ROS wheels' closure needs sdists)"
   summary+=("bench_loop_skipped=1")
 fi
 echo "${summary[*]}"
