@@ -4,11 +4,17 @@ The collectives themselves are torch.distributed's and rsl_rl's; this checks wha
 adds around them, without GPUs.
 """
 
+import contextlib
+import copy
+import io
+
 import pytest
 import torch
 
 from training.distributed import SINGLE_PROCESS, Ranks, own_state, rank_device, ranks_from_environment
-from training.train import train
+from training.env import Solo12Env
+from training.tasks import get_task
+from training.train import make_runner, train
 
 
 def test_ranks_come_from_torchruns_environment(monkeypatch):
@@ -42,3 +48,36 @@ def test_a_resume_gives_each_rank_its_own_curriculum():
 def test_a_cuda_device_without_cuda_is_refused_with_the_reason(tmp_path):
     with pytest.raises(ValueError, match="sees no CUDA device"):
         train("flat", iterations=1, num_envs=8, log_root=tmp_path, quiet=True, device="cuda")
+
+
+def test_checkpoints_hold_every_ranks_curriculum_and_a_resume_takes_its_own(tmp_path, monkeypatch):
+    """Two ranks simulated in one process: the gather is replaced by one that returns this env's
+    state and a second rank's with other tile levels (torch.distributed needs NCCL and GPUs)."""
+    import training.train as train_module
+
+    def gather_two_ranks(state: dict, ranks: Ranks) -> list[dict]:
+        other = copy.deepcopy(state)
+        curriculum = other["env_state"]["curriculum"]
+        curriculum["levels"] = [(int(level) + 3) % 10 for level in curriculum["levels"]]
+        return [state, other]
+
+    monkeypatch.setattr(train_module, "gather_states", gather_two_ranks)
+    task = get_task("adaptive", num_envs=40, nthread=1)
+    env = Solo12Env(task.env)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = make_runner(task, env, tmp_path, save_interval=1)
+    train_module.install_checkpoint_state(runner, env, Ranks(rank=0, local_rank=0, world_size=2))
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner.learn(2)
+    env.close()
+    infos = torch.load(tmp_path / "model_1.pt", weights_only=False)["infos"]
+    assert len(infos["rank_states"]) == 2
+    assert infos["env_state"]["curriculum"] == infos["rank_states"][0]["env_state"]["curriculum"]
+
+    resumed = Solo12Env(task.env)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = make_runner(task, resumed, None, None)
+    train_module.resume_from(runner, resumed, str(tmp_path / "model_1.pt"), Ranks(1, 1, 2))
+    assert resumed.curriculum.levels.tolist() == infos["rank_states"][1]["env_state"]["curriculum"]["levels"]
+    assert runner.current_learning_iteration == 2
+    resumed.close()

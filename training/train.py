@@ -111,9 +111,10 @@ def _rank_state(env: Solo12Env, device: str) -> dict:
 
 def _restore_rank_state(env: Solo12Env, state: dict, device: str) -> int:
     moved = env.load_state_dict(state["env_state"])
-    torch.set_rng_state(state["torch_rng_state"])
+    # RNG states are CPU byte tensors, wherever map_location put the checkpoint's tensors.
+    torch.set_rng_state(state["torch_rng_state"].cpu())
     if device.startswith("cuda") and "cuda_rng_state" in state:
-        torch.cuda.set_rng_state(state["cuda_rng_state"], device)
+        torch.cuda.set_rng_state(state["cuda_rng_state"].cpu(), device)
     return moved
 
 
@@ -154,6 +155,8 @@ def resume_from(
         state, note = own_state(infos["rank_states"], ranks)
         if note:
             print(f"{checkpoint}: {note}")
+    elif ranks.distributed and "env_state" in infos:
+        print(f"{checkpoint}: from one process: rank {ranks.rank} continues its curriculum")
     if "env_state" in state:
         moved = _restore_rank_state(env, state, runner.device)
         if moved:
