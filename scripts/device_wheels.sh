@@ -4,7 +4,7 @@
 # and takes at most 64 MiB per call (the project's tree, ~17 MB, included). Downloads, with this
 # machine's pip, the cp312 x86_64 wheels MuJoCo Warp training needs and the SOLO12 files of
 # example-robot-data (6 MB of its 131 MB wheel), packs them into one tar and splits it into
-# .device_wheels/part1 .. partN of 42 MiB, one per device call:
+# .device_wheels/part1 .. partN of 42 MiB (gitignored), one per device call:
 #
 #   bash scripts/device_wheels.sh
 #   run(carry=[".device_wheels/part1"], command="true")   ... one call per part, back to back on
@@ -14,7 +14,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=.device_wheels
-grep -qx "/$out/" .git/info/exclude 2>/dev/null || echo "/$out/" >>.git/info/exclude
 rm -rf "$out"
 mkdir -p "$out/wheels" "$out/erd"
 PIP=${PIP:-.venv/bin/pip}
