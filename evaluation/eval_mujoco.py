@@ -8,7 +8,8 @@ of 20 s run side by side; each gets a seeded random (vx, vy, yaw rate) command, 
 the command, counted from 1 s after each command change until the episode ends or the robot
 falls. Last line:
 `falls=... lin_vel_err_mps=... yaw_err_radps=...`. `--ground hfield` runs the same on a level MuJoCo
-heightfield with the terrain tasks' contact settings and collision geometry.
+heightfield with the terrain tasks' contact settings and collision geometry. `--backend warp
+--device cuda` (or `cpu`, Warp's CPU device: slow) scores it on MuJoCo Warp's physics instead.
 """
 
 import argparse
@@ -19,7 +20,7 @@ import torch
 from solo12_policy.bundle import PolicyBundle, load_bundle
 
 from training.commands import CommandRanges
-from training.env import Solo12Env
+from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.randomisation import RandomisationConfig
 from training.tasks import EnvConfig, get_task
 
@@ -55,8 +56,11 @@ def evaluate(
     seed: int = 0,
     nthread: int = 2,
     ground: str = "plane",
+    backend: str = "mujoco",
+    device: str = "cpu",
 ) -> dict[str, float]:
-    """ground: "plane" (the flat task's floor) or "hfield" (level heightfield, terrain contacts)."""
+    """ground: "plane" (the flat task's floor) or "hfield" (level heightfield, terrain contacts);
+    backend/device: the physics engine (EnvConfig.physics_backend, physics_device)."""
     if ground not in GROUNDS:
         raise ValueError(f"ground {ground!r}: expected one of {sorted(GROUNDS)}")
     bundle = load_bundle(policy_dir)  # a height-map policy sees the flat map of the flat terrain
@@ -70,6 +74,8 @@ def evaluate(
         nthread=nthread,
         terrain=GROUNDS[ground],
         collision_model=HFIELD_COLLISION_MODEL if ground == "hfield" else PLANE_COLLISION_MODEL,
+        physics_backend=backend,
+        physics_device=device,
     )
     env = Solo12Env(cfg)
     steps = env.max_episode_length
@@ -121,9 +127,19 @@ def main() -> None:
         default="plane",
         help="plane: the flat task's floor; hfield: a level heightfield with the terrain tasks' contacts",
     )
+    p.add_argument("--backend", choices=PHYSICS_BACKENDS, default="mujoco", help="physics engine")
+    p.add_argument("--device", default="cpu", help="Warp's device with --backend warp (cuda, cpu)")
     args = p.parse_args()
-    r = evaluate(args.policy, args.episodes, args.episode_s, args.seed, ground=args.ground)
-    print(f"policy={args.policy} episodes={r['episodes']} ground={args.ground}")
+    r = evaluate(
+        args.policy,
+        args.episodes,
+        args.episode_s,
+        args.seed,
+        ground=args.ground,
+        backend=args.backend,
+        device=args.device,
+    )
+    print(f"policy={args.policy} episodes={r['episodes']} ground={args.ground} backend={args.backend}")
     lin, yaw = r["lin_vel_err_mps"], r["yaw_err_radps"]
     print(f"falls={r['falls']} lin_vel_err_mps={lin:.3f} yaw_err_radps={yaw:.3f}")
 
