@@ -11,7 +11,14 @@ import io
 import pytest
 import torch
 
-from training.distributed import SINGLE_PROCESS, Ranks, own_state, rank_device, ranks_from_environment
+from training.distributed import (
+    SINGLE_PROCESS,
+    Ranks,
+    check_device,
+    own_state,
+    rank_device,
+    ranks_from_environment,
+)
 from training.env import Solo12Env
 from training.tasks import get_task
 from training.train import make_runner, train
@@ -44,10 +51,15 @@ def test_a_resume_gives_each_rank_its_own_curriculum():
         own_state([], SINGLE_PROCESS)
 
 
-@pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has CUDA: nothing to refuse")
-def test_a_cuda_device_without_cuda_is_refused_with_the_reason(tmp_path):
-    with pytest.raises(ValueError, match="sees no CUDA device"):
-        train("flat", iterations=1, num_envs=8, log_root=tmp_path, quiet=True, device="cuda")
+def test_a_device_that_is_not_there_is_refused_with_the_reason(tmp_path):
+    check_device("cpu")
+    with pytest.raises(ValueError, match="expected cpu, cuda or cuda:N"):
+        check_device("gpu0")
+    with pytest.raises(ValueError, match=r"sees no CUDA device|GPU\(s\)"):
+        check_device(f"cuda:{torch.cuda.device_count() + 3}")  # no such GPU, CUDA or not
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="sees no CUDA device"):
+            train("flat", iterations=1, num_envs=8, log_root=tmp_path, quiet=True, device="cuda")
 
 
 def test_checkpoints_hold_every_ranks_curriculum_and_a_resume_takes_its_own(tmp_path, monkeypatch):

@@ -17,6 +17,7 @@ import time
 import torch
 from solo12_description import mujoco_model
 
+from training.distributed import check_device
 from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.tasks import PPO_PAPER, get_task
 from training.train import make_runner
@@ -69,8 +70,10 @@ def main() -> None:
     p.add_argument("--device", default="cpu", help="PPO's torch device, and Warp's with --backend warp")
     args = p.parse_args()
     torch.set_num_threads(args.torch_threads)
-    if args.device.startswith("cuda") and not torch.cuda.is_available():
-        p.error(f"--device {args.device}: this torch ({torch.__version__}) sees no CUDA device")
+    try:
+        check_device(args.device)
+    except ValueError as error:
+        p.error(str(error))
     overrides = {"num_envs": args.envs, "nthread": args.threads, "physics_backend": args.backend}
     if args.backend == "warp":
         overrides["physics_device"] = args.device

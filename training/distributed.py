@@ -47,6 +47,19 @@ def rank_device(device: str, ranks: Ranks) -> str:
     return f"cuda:{ranks.local_rank}"
 
 
+def check_device(device: str) -> None:
+    """A clear ValueError for a device this torch cannot use (no CUDA, or no such GPU)."""
+    if device == "cpu":
+        return
+    if not device.startswith("cuda"):
+        raise ValueError(f"--device {device!r}: expected cpu, cuda or cuda:N")
+    if not torch.cuda.is_available():
+        raise ValueError(f"--device {device}: this torch ({torch.__version__}) sees no CUDA device")
+    index = device.partition(":")[2]
+    if index and (not index.isdigit() or int(index) >= torch.cuda.device_count()):
+        raise ValueError(f"--device {device}: this machine has {torch.cuda.device_count()} GPU(s)")
+
+
 def gather_states(state: dict, ranks: Ranks) -> list[dict]:
     """Every rank's `state`, in rank order (a collective: every rank must call it)."""
     if not ranks.distributed:

@@ -25,6 +25,7 @@ from tqdm import tqdm
 from training.distributed import (
     SINGLE_PROCESS,
     Ranks,
+    check_device,
     gather_states,
     own_state,
     rank_device,
@@ -189,8 +190,7 @@ def train(
     torch.set_num_threads(torch_threads)
     ranks = ranks_from_environment()
     device = rank_device(device, ranks)
-    if device.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"--device {device}: this torch ({torch.__version__}) sees no CUDA device")
+    check_device(device)
     overrides = {"nthread": threads, "physics_backend": backend}
     if backend == "warp":
         overrides["physics_device"] = device
