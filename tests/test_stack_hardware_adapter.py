@@ -16,13 +16,10 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 
 import pytest
-import yaml
-from solo12_hardware.hardware_config import default_config_path
+from solo12_sim.hardware_actuator import DIAGNOSTICS_NAME, hardware_actuator
 from solo12_sim.stack_session import StackSession
-from solo12_sim.stack_supervisor import NodeSpec
 from solo12_sim.world import FALL_BASE_HEIGHT_M, FALL_TILT_RAD
 from stack_harness import SHIPPED_POLICY, hold, walking
 
@@ -36,17 +33,6 @@ UPRIGHT_TILT_RAD = 0.5
 UPRIGHT_BASE_HEIGHT_M = 0.09
 
 
-def hardware_actuator(tmp_path: Path) -> NodeSpec:
-    """hardware_node on the PyBullet SOLO12, shipped config but the session's command timeout."""
-    config = yaml.safe_load(default_config_path().read_text())
-    config["watchdogs"]["command_timeout_s"] = COMMAND_TIMEOUT_S
-    path = tmp_path / "solo12_hardware_session.yaml"
-    path.write_text(yaml.safe_dump(config))
-    # joint_states/imu at 250 Hz as sim_node publishes them; odom every other one (sim_node: 100 Hz).
-    params = {"adapter": "pybullet", "config": str(path), "publish_rate_hz": 250.0, "odom_rate_hz": 125.0}
-    return NodeSpec("solo12_hardware", "hardware_node", params)
-
-
 @pytest.fixture
 def walking_stack(domain_id, tmp_path):
     """The stack on hardware_node, standing, then walking (bridge `walking`) with a zero command."""
@@ -54,14 +40,14 @@ def walking_stack(domain_id, tmp_path):
         tmp_path / "logs",
         domain_id=domain_id,
         policy_dir=str(SHIPPED_POLICY),
-        actuator=hardware_actuator(tmp_path),
+        actuator=hardware_actuator(tmp_path, COMMAND_TIMEOUT_S),
     )
     with walking(session) as s:
         yield s
 
 
 def hardware_diagnostics(session: StackSession) -> dict[str, str]:
-    return session.require_client().watch.diagnostics.get("hardware_node: loop", {})
+    return session.require_client().watch.diagnostics.get(DIAGNOSTICS_NAME, {})
 
 
 def test_stack_walks_forward_on_hardware_node(walking_stack):

@@ -1,4 +1,5 @@
-"""`make stress` at a tiny duration (issue 14): it runs every phase and its last line parses.
+"""`make stress` at a tiny duration (issue 14): it runs every phase and its last line parses, on
+sim_node and on hardware_node (PyBullet adapter) as the actuator.
 
 The stress module from the colcon install, as `make stress`, on its own ROS_DOMAIN_ID with
 localhost discovery (ros_environment); every node and onlooker is ended by the module (the
@@ -18,7 +19,8 @@ from ros_harness import REPO, ros_env
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def test_stress_runs_and_reports(domain_id, tmp_path):
+@pytest.mark.parametrize("actuator", ["sim", "hardware"])
+def test_stress_runs_and_reports(domain_id, tmp_path, actuator):
     env = ros_env(domain_id)
     proc = subprocess.run(
         [
@@ -31,6 +33,8 @@ def test_stress_runs_and_reports(domain_id, tmp_path):
             "2",
             "--log-dir",
             str(tmp_path / "logs"),
+            "--actuator",
+            actuator,
         ],
         cwd=REPO,
         env=env,
@@ -49,12 +53,13 @@ def test_stress_runs_and_reports(domain_id, tmp_path):
         "kill_to_damping_ms",
         "onlooker_joins",
         "duration_s",
-        "rej_sim_source",
+        f"rej_{actuator}_source",
         "rej_bridge_joint_targets",
         "rej_policy_odom",
     ):
         assert key in figures, (key, lines[-1])
     assert figures["nonfinite_commands"] == "0", lines[-1]
+    assert figures["actuator"] == actuator, lines[-1]
     assert re.fullmatch(r"\d+", figures["onlooker_joins"]), lines[-1]
     assert [line for line in lines if line.startswith("phase ")], proc.stdout
     assert processes_on_domain(domain_id) == []

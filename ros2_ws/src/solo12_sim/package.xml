@@ -22,6 +22,7 @@
   <exec_depend>solo12_policy</exec_depend>
   <exec_depend>solo12_pd_bridge</exec_depend>
   <exec_depend>solo12_teleop</exec_depend>
+  <exec_depend>solo12_hardware</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>

@@ -1,7 +1,7 @@
 """`make stress`: the walking stack under hostile publishers, onlookers and node kills, bounded in time.
 
     python -m solo12_sim.stress [--duration S] [--onlookers N] [--policy DIR] [--course NAME]
-                                [--log-dir DIR]
+                                [--log-dir DIR] [--actuator sim|hardware]
 
 Starts the sim stack headless (StackSession, the stack of `make demo`) with the shipped
 adaptive policy (policies/solo12_adaptive) on --course (default flat), stands up and walks a
@@ -26,9 +26,15 @@ between them (the start-up and the stand-ups are not in it):
    bridge still walking); then policy_node (essential): the time from the kill to the first
    `damping` on /pd_bridge/state as received here is kill_to_damping_ms (bar: 200 ms).
 
+--actuator hardware runs the same with hardware_node (its 1 kHz loop on the PyBullet SOLO12,
+solo12_sim.hardware_actuator) in place of sim_node, except phase 2's foreign /joint_commands:
+hardware_node latches safety then, as the robot must, and only a restart clears it, so that part
+is skipped with its reason (hardware_loop's tests cover the latch).
+
 falls = base tilt onsets (|roll| or |pitch| > 0.5 rad) in phases 1-3, plus any damping in
-phases 1 and 3. Rejections per kind are read from /diagnostics at the end of phase 3: sim_node
-(commands_rejected_<kind>), the bridge (<input>_rejected), the policy (rejected_<input>).
+phases 1 and 3. Rejections per kind are read from /diagnostics at the end of phase 3: the
+actuator (commands_rejected_<kind>: rej_sim_<kind>, or rej_hardware_<kind> for hardware_node),
+the bridge (<input>_rejected), the policy (rejected_<input>).
 nonfinite_commands counts the non-finite /joint_commands received here over the whole run
 (the hostile ones are finite: out of range or malformed, so every count is the bridge's).
 Stalls of a stream, as this process receives it: onlooker_odom_gap_ms, the longest time without
@@ -37,8 +43,9 @@ watchdog); kill_height_map_gap_ms, the longest time without a height map (50 Hz)
 after the classifier's kill (heightmap_node writes to the dead reader: a dying-peer stall).
 Where a phase-3 stall is, from the nodes' own per-second maxima on /diagnostics:
 onlooker_sim_gap_ms, the sim's largest gap between two joint_states publications (a pause in
-the sim itself), and onlooker_bridge_input_age_ms, the oldest joint_states, imu or joint_targets
-at a bridge watchdog step (the margin those watchdogs had), and onlooker_policy_publish_ms,
+the sim itself; on hardware_node its 1 kHz loop's largest lateness, period_err_max_ms), and
+onlooker_bridge_input_age_ms, the oldest joint_states, imu or joint_targets at a bridge watchdog
+step (the margin those watchdogs had), and onlooker_policy_publish_ms,
 the policy loop's longest joint_targets publish call (a write blocked by discovery). A gap
 here larger than all of them is this process's own (it runs at normal priority beside the
 onlookers' start-up).
@@ -76,6 +83,8 @@ from solo12_pd_bridge.joint_command_codec import JointCommand, encode
 from solo12_terrain_classifier.height_map_msg import fill_height_map_image
 from trajectory_msgs.msg import JointTrajectory
 
+from solo12_sim import hardware_actuator
+from solo12_sim.sim_stack import SIM_WATCHDOG_S
 from solo12_sim.stack_client import largest_gap_ms
 from solo12_sim.stack_session import StackError, StackSession
 from solo12_sim.stack_supervisor import _interrupt_when_parent_dies
@@ -87,6 +96,7 @@ TILT_FALL_RAD = 0.5
 ONLOOKER_SECONDS = 2.0
 ONLOOKERS_AT_ONCE = 2
 DEFAULT_POLICY = "policies/solo12_adaptive"
+ACTUATORS = ("sim", "hardware")
 # Shares of --duration: hostile, hostile-damping (two parts), onlookers, kills.
 SHARES = {"hostile": 0.3, "hostile_damping": 0.2, "onlookers": 0.35, "kills": 0.15}
 
@@ -201,9 +211,12 @@ class Hostile:
 
 # --- the run -----------------------------------------------------------------------------------
 class Stress:
-    def __init__(self, session: StackSession, hostile: Hostile) -> None:
+    def __init__(self, session: StackSession, hostile: Hostile, actuator: str = "sim") -> None:
         self.session = session
         self.hostile = hostile
+        self.actuator = actuator
+        # The actuator's diagnostics status: sim_node's, or hardware_node's loop.
+        self.actuator_status = "sim" if actuator == "sim" else hardware_actuator.DIAGNOSTICS_NAME
         self.client = session.require_client()
         self.falls = 0
         self._tilted = False
@@ -241,7 +254,10 @@ class Stress:
         return sum(1 for _, state in self.client.watch.bridge_states[seen:] if state == "damping")
 
     def actuator_damping(self) -> bool:
-        return self.client.watch.diagnostics.get("sim", {}).get("actuator") == "damping"
+        values = self.client.watch.diagnostics.get(self.actuator_status, {})
+        if self.actuator == "sim":
+            return values.get("actuator") == "damping"
+        return values.get("state") == "safety"
 
     def recover(self, reset: bool) -> None:
         """Damp, (sim/reset), stand up and walk again."""
@@ -249,6 +265,8 @@ class Stress:
         if not ok:
             raise StackError(f"pd_bridge/damp refused: {message}")
         self.client.spin_for(0.3)
+        if reset and self.actuator == "hardware":
+            raise StackError("hardware_node latched safety, which only a restart clears (as on the robot)")
         if reset:
             ok, message = self.client.call("reset", timeout_s=2.0)
             if not ok:
@@ -295,12 +313,13 @@ def run_onlookers(stress: Stress, count: int, seconds: float, log_dir: Path) -> 
     return joins
 
 
-def rejections(client) -> dict[str, str]:
+def rejections(client, actuator: str = "sim") -> dict[str, str]:
     diags = client.watch.diagnostics
     out: dict[str, str] = {}
-    for key, value in sorted(diags.get("sim", {}).items()):
+    status = "sim" if actuator == "sim" else hardware_actuator.DIAGNOSTICS_NAME
+    for key, value in sorted(diags.get(status, {}).items()):
         if key.startswith("commands_rejected_"):
-            out[f"rej_sim_{key.removeprefix('commands_rejected_')}"] = value
+            out[f"rej_{actuator}_{key.removeprefix('commands_rejected_')}"] = value
     for key, value in sorted(diags.get("pd_bridge", {}).items()):
         if key.endswith("_rejected"):
             out[f"rej_bridge_{key.removesuffix('_rejected')}"] = value
@@ -317,6 +336,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--policy", default=DEFAULT_POLICY, help="policy bundle dir")
     parser.add_argument("--course", default="flat", help="terrain course (sim_node, heightmap_node)")
     parser.add_argument("--log-dir", type=Path, default=None, help="node logs (default: a temp dir)")
+    parser.add_argument(
+        "--actuator",
+        choices=ACTUATORS,
+        default="sim",
+        help="the node that owns the actuators: sim_node, or hardware_node on the PyBullet SOLO12",
+    )
     return parser.parse_args(argv)
 
 
@@ -328,10 +353,17 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="solo12_stress_"))
     log_dir.mkdir(parents=True, exist_ok=True)
+    actuator = None
+    if args.actuator == "hardware":
+        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=SIM_WATCHDOG_S)
     session = StackSession(
-        log_dir, policy_dir=args.policy, course=args.course, node_params={"sim_node": {"gui": False}}
+        log_dir,
+        policy_dir=args.policy,
+        course=args.course,
+        node_params={"sim_node": {"gui": False}},
+        actuator=actuator,
     )
-    print(f"ROS_DOMAIN_ID={session.domain_id}; node logs in {log_dir}", flush=True)
+    print(f"ROS_DOMAIN_ID={session.domain_id}; actuator {args.actuator}; node logs in {log_dir}", flush=True)
     share = {k: v * args.duration for k, v in SHARES.items()}
     hostile: Hostile | None = None
     figures: dict[str, object] = {}
@@ -339,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
         session.start()
         session.stand_up_and_walk()
         hostile = Hostile(session.domain_id)
-        s = Stress(session, hostile)
+        s = Stress(session, hostile, args.actuator)
         c = s.client
         s.tick(1.0)
         s.counting_falls = True
@@ -362,10 +394,18 @@ def main(argv: list[str] | None = None) -> int:
 
         # 2. hostile, damping expected
         hostile_dampings = 0
-        for name, topics, reset in (
+        cases = [
             ("joint_commands", {"joint_commands": FOREIGN_COMMANDS}, True),
             ("joint_targets", {"joint_targets": WILD_TARGETS}, False),
-        ):
+        ]
+        if args.actuator == "hardware":
+            cases = cases[1:]
+            print(
+                "phase hostile-damping joint_commands: skipped on hardware_node (its latched safety "
+                "needs a restart; tests/test_hardware_loop.py covers the refusals and the latch)",
+                flush=True,
+            )
+        for name, topics, reset in cases:
             s.phase = f"hostile-damping {name}"
             seen = len(c.watch.bridge_states)
             hostile.open(topics)
@@ -405,8 +445,11 @@ def main(argv: list[str] | None = None) -> int:
         s.falls += trips
         onlooker_odom_gap_ms = largest_gap_ms(c.watch.odom_times_s, started_s, time.monotonic())
         c.spin_for(1.1)  # the nodes' diagnostics of the phase's last second
-        sim_gap_ms = c.diagnostics_max("sim", "sensor_gap_max_ms", started_s)
-        sim_publish_ms = c.diagnostics_max("sim", "sensor_publish_max_ms", started_s)
+        # The actuator's own pause: sim_node's largest gap between two joint_states; hardware_node's
+        # largest lateness of a 1 kHz cycle (it publishes from that loop).
+        gap_key = "sensor_gap_max_ms" if args.actuator == "sim" else "period_err_max_ms"
+        sim_gap_ms = c.diagnostics_max(s.actuator_status, gap_key, started_s)
+        sim_publish_ms = c.diagnostics_max(s.actuator_status, "sensor_publish_max_ms", started_s)
         bridge_ages_ms = {
             source: c.diagnostics_max("pd_bridge", f"{source}_age_max_ms", started_s)
             for source in ("joint_states", "imu", "joint_targets")
@@ -427,7 +470,7 @@ def main(argv: list[str] | None = None) -> int:
             s.recover(reset=s.actuator_damping())
         s.counting_falls = False
         c.spin_for(1.2)  # one more round of diagnostics
-        rejected = rejections(c)
+        rejected = rejections(c, args.actuator)
 
         # 4. kills
         kill_share = max(1.5, share["kills"] - 0.5)
@@ -457,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
                 kill_ms = 1e3 * (damped[0] - killed_s)
             print(f"phase kill essential: policy_node killed -> {exc}"[:400], flush=True)
         figures = {
+            "actuator": args.actuator,
             "falls": s.falls,
             "watchdog_trips": trips,
             "nonfinite_commands": c.watch.non_finite_joint_commands,
