@@ -101,6 +101,11 @@ ACTUATORS = ("sim", "hardware")
 SHARES = {"hostile": 0.3, "hostile_damping": 0.2, "onlookers": 0.35, "kills": 0.15}
 
 
+def actuator_status(actuator: str) -> str:
+    """The status name of the actuator's /diagnostics: sim_node's, or hardware_node's loop."""
+    return "sim" if actuator == "sim" else hardware_actuator.DIAGNOSTICS_NAME
+
+
 # --- hostile messages ------------------------------------------------------------------------------
 def _joint_state(positions: list[float], names: list[str] | None = None) -> JointState:
     msg = JointState()
@@ -215,8 +220,7 @@ class Stress:
         self.session = session
         self.hostile = hostile
         self.actuator = actuator
-        # The actuator's diagnostics status: sim_node's, or hardware_node's loop.
-        self.actuator_status = "sim" if actuator == "sim" else hardware_actuator.DIAGNOSTICS_NAME
+        self.actuator_status = actuator_status(actuator)
         self.client = session.require_client()
         self.falls = 0
         self._tilted = False
@@ -316,8 +320,7 @@ def run_onlookers(stress: Stress, count: int, seconds: float, log_dir: Path) -> 
 def rejections(client, actuator: str = "sim") -> dict[str, str]:
     diags = client.watch.diagnostics
     out: dict[str, str] = {}
-    status = "sim" if actuator == "sim" else hardware_actuator.DIAGNOSTICS_NAME
-    for key, value in sorted(diags.get(status, {}).items()):
+    for key, value in sorted(diags.get(actuator_status(actuator), {}).items()):
         if key.startswith("commands_rejected_"):
             out[f"rej_{actuator}_{key.removeprefix('commands_rejected_')}"] = value
     for key, value in sorted(diags.get("pd_bridge", {}).items()):
@@ -349,6 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration >= 4.0) or args.onlookers < 0:
         print("--duration must be >= 4 s and --onlookers >= 0", file=sys.stderr)
+        return 2
+    if args.actuator == "hardware" and args.course != "flat":
+        # The PyBullet adapter's world is a plane: the height maps would show a course it lacks.
+        print("--actuator hardware walks on flat ground only (--course flat)", file=sys.stderr)
         return 2
     t0 = time.monotonic()
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="solo12_stress_"))
