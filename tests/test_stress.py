@@ -1,5 +1,5 @@
 """`make stress` at a tiny duration (issue 14): it runs every phase and its last line parses, on
-sim_node and on hardware_node (PyBullet adapter) as the actuator.
+sim_node and on hardware_node (PyBullet adapter) as the actuator, with either essential kill.
 
 The stress module from the colcon install, as `make stress`, on its own ROS_DOMAIN_ID with
 localhost discovery (ros_environment); every node and onlooker is ended by the module (the
@@ -19,8 +19,10 @@ from ros_harness import REPO, ros_env
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-@pytest.mark.parametrize("actuator", ["sim", "hardware"])
-def test_stress_runs_and_reports(domain_id, tmp_path, actuator):
+# sim_node with the policy killed last (the bridge damps); hardware_node with the bridge killed
+# last (its command watchdog latches safety, timed by hardware/state).
+@pytest.mark.parametrize(("actuator", "kill"), [("sim", "policy"), ("hardware", "bridge")])
+def test_stress_runs_and_reports(domain_id, tmp_path, actuator, kill):
     env = ros_env(domain_id)
     proc = subprocess.run(
         [
@@ -35,6 +37,8 @@ def test_stress_runs_and_reports(domain_id, tmp_path, actuator):
             str(tmp_path / "logs"),
             "--actuator",
             actuator,
+            "--kill",
+            kill,
         ],
         cwd=REPO,
         env=env,
@@ -59,7 +63,9 @@ def test_stress_runs_and_reports(domain_id, tmp_path, actuator):
     ):
         assert key in figures, (key, lines[-1])
     assert figures["nonfinite_commands"] == "0", lines[-1]
-    assert figures["actuator"] == actuator, lines[-1]
+    assert figures["actuator"] == actuator and figures["killed"] == kill, lines[-1]
+    if kill == "bridge":  # the latch arrives on hardware/state, 0.5 s (the session's timeout) after
+        assert 0.0 < float(figures["kill_to_damping_ms"]) < 1500.0, lines[-1]
     assert re.fullmatch(r"\d+", figures["onlooker_joins"]), lines[-1]
     assert [line for line in lines if line.startswith("phase ")], proc.stdout
     assert processes_on_domain(domain_id) == []

@@ -11,7 +11,7 @@ rather than bursting) and publishes joint_states and imu
 (and odom when the adapter has a ground truth: with PyBullet; on the real robot
 odom comes from an estimator or motion capture, not from this node); the ROS
 thread (solo12_node_kit.executor, like every node) takes joint_commands
-and publishes diagnostics at 1 Hz and hardware/state when it changes. If the
+and publishes diagnostics at 1 Hz and hardware/state within 20 ms of a change. If the
 loop thread fails, the robot is put in safety mode and the node exits with 1.
 joint_commands go through command_acceptance, the module sim_node uses too: a
 malformed one, or one outside the robot's bounds, is refused and counted by
@@ -50,6 +50,7 @@ from solo12_hardware.hardware_loop import AdapterError, HardwareLoop, LoopOutput
 ADAPTERS = ("odri", "pybullet")
 SCHEDULE_RESET_CYCLES = 10  # this many cycles behind: restart the schedule instead of bursting
 STOP_DAMPING_CYCLES = 100  # on the way out: damping this long before the zero command
+STATE_CHECK_S = 0.02  # how often the ROS thread looks for a change of the loop's state
 # SCHED_FIFO of the loop thread: above policy_node's 100 Hz loop (20), as the faster loop.
 DEFAULT_REALTIME_PRIORITY = 30
 
@@ -172,6 +173,9 @@ class HardwareNode(Node):
             self, "commands", JointTrajectory, "joint_commands", COMMAND_QUEUE_DEPTH
         )
         self.create_timer(1.0, self._publish_diagnostics)
+        # hardware/state within STATE_CHECK_S of a change (a latch to safety above all), from the
+        # ROS thread: the loop thread only sets the state.
+        self.create_timer(STATE_CHECK_S, self._publish_state)
         self._publish_state()
         self._cycles = RateLoop(
             self._cycle_s,

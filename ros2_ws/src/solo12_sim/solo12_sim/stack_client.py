@@ -89,6 +89,8 @@ class Watch:
     non_finite_joint_commands: int = 0
     non_finite_joint_targets: int = 0
     bridge_states: list[tuple[float, str]] = field(default_factory=list)
+    # hardware_node's hardware/state as it changes (arrival s, state); sim_node publishes none.
+    hardware_states: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
     # Every diagnostics status as it came, (arrival s, status name, key/values), the last
     # ARRIVALS_KEPT: per-second maxima the nodes report (the sim's sensor gaps, the bridge's input
@@ -127,6 +129,9 @@ class StackClient:
         node.create_subscription(String, "terrain_type", self._on_terrain, topic_qos("terrain_type"))
         node.create_subscription(
             String, "pd_bridge/state", self._on_bridge_state, topic_qos("pd_bridge/state")
+        )
+        node.create_subscription(
+            String, "hardware/state", self._on_hardware_state, topic_qos("hardware/state")
         )
         # Targets and commands are counted (rates, non-finite ones): a deeper queue than the topic's.
         node.create_subscription(
@@ -178,6 +183,9 @@ class StackClient:
     def _on_bridge_state(self, msg: String) -> None:
         self.bridge_state = msg.data
         self.watch.bridge_states.append((time.monotonic(), msg.data))
+
+    def _on_hardware_state(self, msg: String) -> None:
+        self.watch.hardware_states.append((time.monotonic(), msg.data))
 
     def _on_targets(self, msg: JointState) -> None:
         self.watch.joint_target_times_s.append(time.monotonic())

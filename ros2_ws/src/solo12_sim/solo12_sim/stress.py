@@ -97,6 +97,8 @@ ONLOOKER_SECONDS = 2.0
 ONLOOKERS_AT_ONCE = 2
 DEFAULT_POLICY = "policies/solo12_adaptive"
 ACTUATORS = ("sim", "hardware")
+# --kill: the essential node killed at the end, and the damping its loss must end in.
+ESSENTIAL_KILLS = {"policy": "policy_node", "bridge": "pd_bridge_node"}
 # Shares of --duration: hostile, hostile-damping (two parts), onlookers, kills.
 SHARES = {"hostile": 0.3, "hostile_damping": 0.2, "onlookers": 0.35, "kills": 0.15}
 
@@ -345,6 +347,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default="sim",
         help="the node that owns the actuators: sim_node, or hardware_node on the PyBullet SOLO12",
     )
+    parser.add_argument(
+        "--kill",
+        choices=tuple(ESSENTIAL_KILLS),
+        default="policy",
+        help="the essential node killed last: policy (the bridge damps) or bridge (hardware_node's "
+        "command watchdog latches safety; --actuator hardware)",
+    )
+    parser.add_argument(
+        "--command-timeout",
+        type=float,
+        default=SIM_WATCHDOG_S,
+        help="hardware_node's command watchdog (s): the session's 0.5 by default, the robot's 0.05",
+    )
     return parser.parse_args(argv)
 
 
@@ -352,6 +367,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration >= 4.0) or args.onlookers < 0:
         print("--duration must be >= 4 s and --onlookers >= 0", file=sys.stderr)
+        return 2
+    if args.kill == "bridge" and args.actuator != "hardware":
+        # sim_node reports its latch on 1 Hz diagnostics only: no time to measure.
+        print("--kill bridge needs --actuator hardware (its hardware/state times the latch)", file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.command_timeout) and 0.0 < args.command_timeout <= 5.0):
+        print("--command-timeout must be in (0, 5] s", file=sys.stderr)
         return 2
     if args.actuator == "hardware" and args.course != "flat":
         # The PyBullet adapter's world is a plane: the height maps would show a course it lacks.
@@ -362,7 +384,7 @@ def main(argv: list[str] | None = None) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     actuator = None
     if args.actuator == "hardware":
-        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=SIM_WATCHDOG_S)
+        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=args.command_timeout)
     session = StackSession(
         log_dir,
         policy_dir=args.policy,
@@ -495,23 +517,30 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
         seen = len(c.watch.bridge_states)
+        seen_hardware = len(c.watch.hardware_states)
+        essential = ESSENTIAL_KILLS[args.kill]
         killed_s = time.monotonic()
-        session.supervisor["policy_node"].kill()
+        session.supervisor[essential].kill()
         kill_ms = float("nan")
         try:
             s.tick(3.0)
-            print("phase kill essential: the session did not stop after policy_node's kill", flush=True)
+            print(f"phase kill essential: the session did not stop after {essential}'s kill", flush=True)
         except StackError as exc:
-            damped = [t for t, state in c.watch.bridge_states[seen:] if state == "damping"]
+            # The policy's loss ends in the bridge's damping; the bridge's in the actuator's latch.
+            if args.kill == "policy":
+                damped = [t for t, state in c.watch.bridge_states[seen:] if state == "damping"]
+            else:
+                damped = [t for t, state in c.watch.hardware_states[seen_hardware:] if state == "safety"]
             if damped:
                 kill_ms = 1e3 * (damped[0] - killed_s)
-            print(f"phase kill essential: policy_node killed -> {exc}"[:400], flush=True)
+            print(f"phase kill essential: {essential} killed -> {exc}"[:400], flush=True)
         figures = {
             "actuator": args.actuator,
             "falls": s.falls,
             "watchdog_trips": trips,
             "nonfinite_commands": c.watch.non_finite_joint_commands,
             "hostile_dampings": hostile_dampings,
+            "killed": args.kill,
             "kill_to_damping_ms": f"{kill_ms:.0f}",
             "non_essential_kill_walk_m": f"{walk_m:.2f}",
             "onlooker_joins": joins,
