@@ -21,10 +21,12 @@ from solo12_sim.stack_supervisor import NodeSpec
 DIAGNOSTICS_NAME = "hardware_node: loop"
 
 
-def hardware_actuator(config_dir: Path, command_timeout_s: float) -> NodeSpec:
-    """The NodeSpec of hardware_node (adapter pybullet), its config written into config_dir."""
+def hardware_actuator(config_dir: Path, command_timeout_s: float | None) -> NodeSpec:
+    """The NodeSpec of hardware_node (adapter pybullet), its config written into config_dir;
+    command_timeout_s None keeps the shipped config's (the robot's)."""
     config = yaml.safe_load(default_config_path().read_text())
-    config["watchdogs"]["command_timeout_s"] = command_timeout_s
+    if command_timeout_s is not None:
+        config["watchdogs"]["command_timeout_s"] = command_timeout_s
     path = Path(config_dir) / "solo12_hardware_session.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(config))

@@ -80,6 +80,8 @@ from sensor_msgs.msg import Image, Imu, JointState
 from solo12_description import constants as C
 from solo12_node_kit.qos import topic_qos
 from solo12_pd_bridge.joint_command_codec import JointCommand, encode
+from solo12_pd_bridge.safety import SafetyConfig
+from solo12_policy.policy_runtime import Timeouts
 from solo12_terrain_classifier.height_map_msg import fill_height_map_image
 from trajectory_msgs.msg import JointTrajectory
 
@@ -357,10 +359,35 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--command-timeout",
         type=float,
-        default=SIM_WATCHDOG_S,
-        help="hardware_node's command watchdog (s): the session's 0.5 by default, the robot's 0.05",
+        default=None,
+        help="hardware_node's command watchdog (s); default the session's 0.5, or with "
+        "--robot-watchdogs the shipped robot config's (0.05)",
+    )
+    parser.add_argument(
+        "--robot-watchdogs",
+        action="store_true",
+        help="the bridge's and the policy's own watchdogs (the robot's: joint states 20 ms, IMU and "
+        "targets 50 ms) instead of the simulated stack's 0.5 s",
     )
     return parser.parse_args(argv)
+
+
+def robot_watchdog_params() -> dict[str, dict[str, float]]:
+    """The bridge's and the policy's watchdogs as their nodes default to (the robot's figures),
+    over the simulated stack's SIM_WATCHDOG_S."""
+    safety, timeouts = SafetyConfig(), Timeouts()
+    return {
+        "pd_bridge_node": {
+            "joint_state_timeout_s": safety.joint_state_timeout_s,
+            "imu_timeout_s": safety.imu_timeout_s,
+            "target_timeout_s": safety.target_timeout_s,
+        },
+        "policy_node": {
+            "joint_state_timeout_s": timeouts.joint_state_s,
+            "imu_timeout_s": timeouts.imu_s,
+            "odom_timeout_s": timeouts.odom_s,
+        },
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -372,7 +399,9 @@ def main(argv: list[str] | None = None) -> int:
         # sim_node reports its latch on 1 Hz diagnostics only: no time to measure.
         print("--kill bridge needs --actuator hardware (its hardware/state times the latch)", file=sys.stderr)
         return 2
-    if not (math.isfinite(args.command_timeout) and 0.0 < args.command_timeout <= 5.0):
+    if args.command_timeout is not None and not (
+        math.isfinite(args.command_timeout) and 0.0 < args.command_timeout <= 5.0
+    ):
         print("--command-timeout must be in (0, 5] s", file=sys.stderr)
         return 2
     if args.actuator == "hardware" and args.course != "flat":
@@ -384,12 +413,18 @@ def main(argv: list[str] | None = None) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     actuator = None
     if args.actuator == "hardware":
-        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=args.command_timeout)
+        command_timeout_s = args.command_timeout
+        if command_timeout_s is None:
+            command_timeout_s = None if args.robot_watchdogs else SIM_WATCHDOG_S
+        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=command_timeout_s)
+    node_params: dict[str, dict[str, object]] = {"sim_node": {"gui": False}}
+    if args.robot_watchdogs:
+        node_params.update(robot_watchdog_params())
     session = StackSession(
         log_dir,
         policy_dir=args.policy,
         course=args.course,
-        node_params={"sim_node": {"gui": False}},
+        node_params=node_params,
         actuator=actuator,
     )
     print(f"ROS_DOMAIN_ID={session.domain_id}; actuator {args.actuator}; node logs in {log_dir}", flush=True)
@@ -541,6 +576,7 @@ def main(argv: list[str] | None = None) -> int:
             "nonfinite_commands": c.watch.non_finite_joint_commands,
             "hostile_dampings": hostile_dampings,
             "killed": args.kill,
+            "watchdogs": "robot" if args.robot_watchdogs else "sim",
             "kill_to_damping_ms": f"{kill_ms:.0f}",
             "non_essential_kill_walk_m": f"{walk_m:.2f}",
             "onlooker_joins": joins,
