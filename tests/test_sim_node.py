@@ -205,12 +205,14 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         response = sim_topics.reset()
         assert response.success and "damping latch cleared" in response.message, response.message
         damping_lines = sim.output().count("joints damping (latched")
-        sim_topics.send_for(encode(STAND), 2.0)
-        assert sim_topics.base_z() > 0.15, (
-            sim_topics.base_z(),
-            sim_topics.diagnostic("actuator"),
-            sim.output(),
-        )
+        # Stand commands are taken again: the robot stands up. 2 s of them, then up to 8 s more until
+        # it stands (2 s alone were not always enough beside a training run: 0.134 m once). The
+        # reset pose already stands above 0.15 m, so the 2 s come first.
+        stand = sim_topics.keep_sending(encode(STAND))
+        probe.spin_for(2.0)
+        stood = probe.spin_until(lambda: sim_topics.base_z() > 0.15, 8.0)
+        probe.node.destroy_timer(stand)
+        assert stood, (sim_topics.base_z(), sim_topics.diagnostic("actuator"), sim.output())
         assert probe.spin_until(lambda: sim.output().count("joints damping (latched") > damping_lines, 10.0)
         last = sim.output().split("joints damping (latched until sim/reset): ")[-1].splitlines()[0]
         assert last.startswith("no joint_commands for") and "last rejected" not in last, last
