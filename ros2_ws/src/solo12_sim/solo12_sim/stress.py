@@ -1,7 +1,8 @@
 """`make stress`: the walking stack under hostile publishers, onlookers and node kills, bounded in time.
 
     python -m solo12_sim.stress [--duration S] [--onlookers N] [--policy DIR] [--course NAME]
-                                [--log-dir DIR] [--actuator sim|hardware]
+                                [--log-dir DIR] [--actuator sim|hardware] [--kill policy|bridge]
+                                [--command-timeout S] [--robot-watchdogs]
 
 Starts the sim stack headless (StackSession, the stack of `make demo`) with the shipped
 adaptive policy (policies/solo12_adaptive) on --course (default flat), stands up and walks a
@@ -29,7 +30,11 @@ between them (the start-up and the stand-ups are not in it):
 --actuator hardware runs the same with hardware_node (its 1 kHz loop on the PyBullet SOLO12,
 solo12_sim.hardware_actuator) in place of sim_node, except phase 2's foreign /joint_commands:
 hardware_node latches safety then, as the robot must, and only a restart clears it, so that part
-is skipped with its reason (hardware_loop's tests cover the latch).
+is skipped with its reason (hardware_loop's tests cover the latch). --kill bridge (hardware only)
+kills the bridge last instead of the policy: kill_to_damping_ms is then the time to
+hardware_node's latched safety on hardware/state. --command-timeout sets hardware_node's command
+watchdog; --robot-watchdogs gives the bridge and the policy their own (the robot's) watchdogs,
+and hardware_node the shipped config's, instead of the simulated stack's 0.5 s.
 
 falls = base tilt onsets (|roll| or |pitch| > 0.5 rad) in phases 1-3, plus any damping in
 phases 1 and 3. Rejections per kind are read from /diagnostics at the end of phase 3: the
