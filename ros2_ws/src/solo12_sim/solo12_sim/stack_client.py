@@ -283,6 +283,14 @@ class StackClient:
         finite = [v for v in found if math.isfinite(v)]
         return max(finite) if finite else math.nan
 
+    def actuator_latched(self) -> bool:
+        """The actuator's command watchdog has latched damping, as its latest diagnostics say:
+        sim_node's actuator=damping, or hardware_node's state=safety."""
+        return any(
+            v.get("actuator") == "damping" or v.get("state") == "safety"
+            for v in self.watch.diagnostics.values()
+        )
+
     def policy_diagnostics(self) -> dict[str, str]:
         for name, values in self.watch.diagnostics.items():
             if "policy" in name:

@@ -213,14 +213,8 @@ class StackSession:
                 return f"bridge damping {1e3 * (time.monotonic() - start):.0f} ms after the exit was seen"
             return f"bridge not damping after {timeout_s:g} s (state {client.bridge_state!r})"
 
-        def actuator_damping() -> bool:  # sim_node: actuator=damping; hardware_node: state=safety
-            return any(
-                v.get("actuator") == "damping" or v.get("state") == "safety"
-                for v in client.watch.diagnostics.values()
-            )
-
         # The actuator's command watchdog latches damping on its own; its diagnostics (1 Hz) say so.
-        if client.spin_until(actuator_damping, timeout_s):
+        if client.spin_until(client.actuator_latched, timeout_s):
             return "actuator latched damping (command watchdog)"
         return f"actuator damping not confirmed within {timeout_s:g} s"
 

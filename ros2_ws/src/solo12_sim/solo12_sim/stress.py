@@ -267,10 +267,7 @@ class Stress:
         return sum(1 for _, state in self.client.watch.bridge_states[seen:] if state == "damping")
 
     def actuator_damping(self) -> bool:
-        values = self.client.watch.diagnostics.get(self.actuator_status, {})
-        if self.actuator == "sim":
-            return values.get("actuator") == "damping"
-        return values.get("state") == "safety"
+        return self.client.actuator_latched()
 
     def recover(self, reset: bool) -> None:
         """Damp, (sim/reset), stand up and walk again."""
