@@ -1,7 +1,8 @@
 """`make eval-terrain POLICY=...`: survival and progress per terrain type on the training matrix.
 
-Every env runs one episode (20 s) from a tile of the first difficulty rows (0..--max-row) of the
-10 x 20 terrain matrix the terrain tasks train on, --reps envs per tile, with the training
+Every env runs one episode (20 s) from a tile of the difficulty rows --min-row..--max-row (default
+0..2, the rows training starts on; 7..9 are the hardest) of the 10 x 20 terrain matrix the terrain
+tasks train on, --reps envs per tile, with the training
 commands (Table V, heading mode; on trench/bridge tiles forward along the corridor the robot
 faces) but no turn-in-place share, no pushes, no friction randomisation and no observation noise.
 Per terrain type it counts falls (the training terminations: base contact, |roll| > 2) and the
@@ -29,16 +30,18 @@ from training.terrain_curriculum import MatrixTerrain
 from training.terrain_diagnostics import TypeTally
 
 
-def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float = 20.0, seed: int = 0):
+def evaluate(
+    policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float = 20.0, seed: int = 0, min_row: int = 0
+):
     """Per terrain type: counts ("episodes", "falls", "moved_up", "moved_down"; "entered", "passed"
     on trench/bridge) and label rates (terrain_diagnostics.TypeTally.rows)."""
     bundle = load_bundle(policy_dir)
     rows, cols = MatrixTerrain.ROWS, MatrixTerrain.COLS
-    if not 0 <= max_row < rows:
-        raise ValueError(f"max_row {max_row}: the matrix has rows 0..{rows - 1}")
+    if not 0 <= min_row <= max_row < rows:
+        raise ValueError(f"rows {min_row}..{max_row}: the matrix has rows 0..{rows - 1} (min_row <= max_row)")
     if reps < 1:
         raise ValueError(f"reps {reps}: need at least 1")
-    levels, columns = np.meshgrid(np.arange(max_row + 1), np.arange(cols), indexing="ij")
+    levels, columns = np.meshgrid(np.arange(min_row, max_row + 1), np.arange(cols), indexing="ij")
     levels = np.repeat(levels.ravel(), reps)
     columns = np.repeat(columns.ravel(), reps)
     cfg = evaluation_config(
@@ -82,13 +85,18 @@ def evaluate(policy_dir: str, max_row: int = 2, reps: int = 4, episode_s: float 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", default="policies/solo12_rough")
+    p.add_argument("--min-row", type=int, default=0, help="first difficulty row (0-based) to start on")
     p.add_argument("--max-row", type=int, default=2, help="last difficulty row (0-based) to start on")
     p.add_argument("--reps", type=int, default=4, help="episodes per tile")
     p.add_argument("--episode-s", type=float, default=20.0)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
-    per_type = evaluate(args.policy, args.max_row, args.reps, args.episode_s, args.seed)
-    print(f"policy={args.policy} rows=0..{args.max_row} reps={args.reps} episode_s={args.episode_s:g}")
+    last_row = MatrixTerrain.ROWS - 1
+    if not 0 <= args.min_row <= args.max_row <= last_row:
+        p.error(f"--min-row {args.min_row} --max-row {args.max_row}: need 0 <= min <= max <= {last_row}")
+    per_type = evaluate(args.policy, args.max_row, args.reps, args.episode_s, args.seed, args.min_row)
+    rows = f"{args.min_row}..{args.max_row}"
+    print(f"policy={args.policy} rows={rows} reps={args.reps} episode_s={args.episode_s:g}")
     for kind, c in per_type.items():
         line = (
             f"  {kind:<18} episodes={c['episodes']:3d} falls={c['falls']:3d} "

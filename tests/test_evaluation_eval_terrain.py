@@ -22,6 +22,11 @@ def test_every_tile_of_the_first_row_once_and_counts_that_add_up():
         assert c["moved_up"] == 0, kind
 
 
+def test_the_hardest_row_alone():
+    per_type = eval_terrain.evaluate(ROUGH_BUNDLE, min_row=9, max_row=9, reps=1, episode_s=0.5)
+    assert sum(c["episodes"] for c in per_type.values()) == MatrixTerrain.COLS
+
+
 def test_restart_on_tiles_spawns_in_each_tiles_centre_area():
     import dataclasses
 
@@ -41,7 +46,9 @@ def test_restart_on_tiles_spawns_in_each_tiles_centre_area():
     env.close()
 
 
-@pytest.mark.parametrize("kwargs", [{"max_row": 10}, {"max_row": -1}, {"reps": 0}])
+@pytest.mark.parametrize(
+    "kwargs", [{"max_row": 10}, {"max_row": -1}, {"reps": 0}, {"min_row": 3, "max_row": 2}, {"min_row": -1}]
+)
 def test_out_of_range_requests_are_refused(kwargs):
     with pytest.raises(ValueError):
         eval_terrain.evaluate(ROUGH_BUNDLE, **kwargs)
