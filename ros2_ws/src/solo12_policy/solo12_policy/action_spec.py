@@ -5,7 +5,8 @@ action is also what the next observation shows as the previous action (obs_spec 
 so both come out of one call. The scale and the nominal pose are the robot's
 (solo12_description.constants, checked against every bundle on load); the clip bound is the
 training config's (tasks.EnvConfig.clip_actions), recorded per bundle as metadata
-action.clip (solo12_policy.bundle).
+action.clip (solo12_policy.bundle). numpy in, float64 numpy out; a torch tensor stays torch on its
+device and dtype (the training env on the GPU; solo12_description.arrays).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.arrays import as_float, constant, namespace
 
 
 class ActionTargets(NamedTuple):
@@ -33,6 +35,7 @@ def check_action_clip(value: object) -> float:
 
 
 def targets_from_action(action: np.ndarray, action_clip: float) -> ActionTargets:
-    """Clipped action and joint targets for raw policy actions (..., 12) (float64)."""
-    clipped = np.clip(np.asarray(action, dtype=np.float64), -action_clip, action_clip)
-    return ActionTargets(clipped, C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * clipped)
+    """Clipped action and joint targets for raw policy actions (..., 12) (float64 for numpy)."""
+    xp = namespace(action)
+    clipped = xp.clip(as_float(xp, action), -action_clip, action_clip)
+    return ActionTargets(clipped, constant(C.NOMINAL_JOINT_POS, clipped) + C.ACTION_SCALE_RAD * clipped)

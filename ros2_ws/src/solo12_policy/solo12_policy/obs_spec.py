@@ -15,6 +15,10 @@ clipped to its own `clip` (a bound on the *scaled* value), then the whole
 vector is clipped to +-OBS_CLIP. Noise is given in physical units before
 scaling, so its amplitude in the observation is noise * noise_level * scale
 (legged_gym `_get_noise_scale_vec`), uniform in [-1, 1] times that.
+
+The builder takes numpy (float64 arithmetic, float32 out: what the policy node runs) or torch
+tensors (the training env on the physics device: the tensors' own dtype, on their device), one
+formula for both (solo12_description.arrays).
 """
 
 import functools
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.arrays import as_float, constant, is_numpy, namespace
 
 OBS_CLIP = 100.0  # legged_gym clip_observations, on the whole scaled vector
 HEIGHT_SCALE = 5.0
@@ -141,21 +146,31 @@ def _noise_amplitude_f32(term_names: tuple[str, ...], noise_level: float) -> np.
 
 def add_noise(
     obs: np.ndarray,
-    rng: np.random.Generator,
+    rng,
     term_names: Sequence[str] = FULL_OBS_TERMS,
     noise_level: float = 1.0,
 ) -> np.ndarray:
-    """obs + U(-1, 1) * noise_vector, clipped again to +-OBS_CLIP (legged_gym order)."""
+    """obs + U(-1, 1) * noise_vector, clipped again to +-OBS_CLIP (legged_gym order).
+
+    rng: a numpy Generator for numpy obs, a torch.Generator on the obs' device for torch obs (the
+    draws are the one step that differs between the two).
+    """
     amplitude = _noise_amplitude_f32(tuple(term_names), float(noise_level))
-    if obs.shape[-1:] != amplitude.shape:
-        raise ValueError(f"observation has shape {obs.shape}, expected (..., {amplitude.size})")
+    if tuple(obs.shape[-1:]) != amplitude.shape:
+        raise ValueError(f"observation has shape {tuple(obs.shape)}, expected (..., {amplitude.size})")
+    xp = namespace(obs)
     # float32 throughout, in place: the training env adds noise to 1024 x 741 values every step.
-    noisy = rng.random(obs.shape, dtype=np.float32)
+    if is_numpy(xp):
+        noisy = rng.random(obs.shape, dtype=np.float32)
+    else:
+        noisy = xp.rand(obs.shape, generator=rng, dtype=obs.dtype, device=obs.device)
     noisy *= 2.0
     noisy -= 1.0
-    noisy *= amplitude
+    noisy *= constant(amplitude, obs)
     noisy += obs
-    return np.clip(noisy, -OBS_CLIP, OBS_CLIP, out=noisy)
+    if is_numpy(xp):
+        return np.clip(noisy, -OBS_CLIP, OBS_CLIP, out=noisy)
+    return xp.clip(noisy, -OBS_CLIP, OBS_CLIP)
 
 
 def describe_terms(term_names: Sequence[str] = FULL_OBS_TERMS) -> list[dict]:
@@ -177,15 +192,19 @@ def projected_gravity(quat_xyzw: np.ndarray) -> np.ndarray:
 
     Quaternions are normalised first (IMU quaternions drift off unit length).
     """
-    q = np.asarray(quat_xyzw, dtype=np.float64)
-    if q.shape[-1:] != (4,):
-        raise ValueError(f"quaternion has shape {q.shape}, expected (..., 4) in x y z w order")
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if not np.all(norm > 1e-9):
+    xp = namespace(quat_xyzw)
+    q = as_float(xp, quat_xyzw)
+    if tuple(q.shape[-1:]) != (4,):
+        raise ValueError(f"quaternion has shape {tuple(q.shape)}, expected (..., 4) in x y z w order")
+    norm = xp.sqrt(xp.sum(q * q, axis=-1, keepdims=True))  # np.linalg.norm's own sum
+    # On a device this test would wait for the device; there a zero quaternion gives non-finite
+    # values, which build_observation's check reports.
+    if is_numpy(xp) and not np.all(norm > 1e-9):
         raise ValueError("quaternion of zero length or non-finite; expected a rotation in x y z w order")
-    x, y, z, w = np.moveaxis(q / norm, -1, 0)
+    unit = q / norm
+    x, y, z, w = (unit[..., i] for i in range(4))
     # Third row of R (x y z w), i.e. R^T e_z, negated. R[2] = (2(xz - wy), 2(yz + wx), 1 - 2(x^2 + y^2)).
-    return -np.stack((2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)), axis=-1)
+    return -xp.stack((2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)), axis=-1)
 
 
 @functools.lru_cache(maxsize=32)
@@ -229,10 +248,11 @@ def build_observation(
     """
     names = tuple(term_names)
     terms, scale, lower, upper = _layout(names)
-    base_pos = np.asarray(state.base_pos_m, dtype=np.float64)
+    xp = namespace(state.base_pos_m, state.base_quat_xyzw, state.joint_pos_rad, command, last_action)
+    base_pos = as_float(xp, state.base_pos_m)
     if base_pos.ndim < 1 or base_pos.shape[-1] != 3:
-        raise ValueError(f"state.base_pos_m has shape {base_pos.shape}, expected (..., 3)")
-    batch = base_pos.shape[:-1]
+        raise ValueError(f"state.base_pos_m has shape {tuple(base_pos.shape)}, expected (..., 3)")
+    batch = tuple(base_pos.shape[:-1])
     nj = C.NUM_JOINTS
     inputs = {
         "state.base_pos_m": (base_pos, 3),
@@ -250,10 +270,13 @@ def build_observation(
         inputs["terrain_heights_m"] = (terrain_heights_m, C.HEIGHT_MAP_SIZE)
     a = {}
     for name, (value, size) in inputs.items():
-        array = np.asarray(value, dtype=np.float64)
-        if array.shape != batch + (size,):
-            raise ValueError(f"{name} has shape {array.shape}, expected {batch + (size,)}")
+        array = as_float(xp, value, like=base_pos)
+        if tuple(array.shape) != batch + (size,):
+            raise ValueError(f"{name} has shape {tuple(array.shape)}, expected {batch + (size,)}")
         a[name] = array
+    # On a device each test of the values waits for the device: there one test, of the result
+    # (a non-finite quaternion makes the gravity term non-finite).
+    on_host = is_numpy(xp)
 
     def raw_term(name: str) -> np.ndarray:
         # The term's physical value before scaling.
@@ -263,13 +286,13 @@ def build_observation(
             return a["state.base_ang_vel_body_radps"]
         if name == "projected_gravity":
             quat = a["state.base_quat_xyzw"]
-            if check_finite and not np.isfinite(quat).all():  # else its normalisation fails first
+            if check_finite and on_host and not np.isfinite(quat).all():  # else its normalisation fails first
                 raise ValueError("state.base_quat_xyzw contains non-finite values")
             return projected_gravity(quat)
         if name == "commands":
             return a["command"]
         if name == "joint_pos":
-            return a["state.joint_pos_rad"] - C.NOMINAL_JOINT_POS
+            return a["state.joint_pos_rad"] - constant(C.NOMINAL_JOINT_POS, base_pos)
         if name == "joint_vel":
             return a["state.joint_vel_radps"]
         if name == "actions":
@@ -278,15 +301,10 @@ def build_observation(
             return a["state.base_pos_m"][..., 2:3] - C.NOMINAL_BASE_HEIGHT_M - a["terrain_heights_m"]
         raise AssertionError(f"spec term {name!r} has no builder")  # spec and builder out of step
 
-    raw = np.empty(batch + (scale.size,), dtype=np.float64)
-    start = 0
-    for term in terms:
-        raw[..., start : start + term.size] = raw_term(term.name)
-        start += term.size
-    if check_finite and not np.isfinite(raw).all():
-        bad = [n for t in terms for n in _INPUTS_OF_TERM[t.name] if not np.isfinite(a[n]).all()]
+    raw = xp.concat([raw_term(term.name) for term in terms], axis=-1)
+    if check_finite and not bool(xp.all(xp.isfinite(raw))):
+        bad = [n for t in terms for n in _INPUTS_OF_TERM[t.name] if not bool(xp.all(xp.isfinite(a[n])))]
         raise ValueError(f"{', '.join(dict.fromkeys(bad)) or 'an input'} contains non-finite values")
     # Scale, then clip each element to its term's bound (heights +-1.25, the rest +-OBS_CLIP).
-    np.multiply(raw, scale, out=raw)
-    np.clip(raw, lower, upper, out=raw)
-    return raw.astype(np.float32)
+    raw = xp.clip(raw * constant(scale, raw), constant(lower, raw), constant(upper, raw))
+    return xp.astype(raw, xp.float32)
