@@ -5,8 +5,11 @@ step, read `StepResult`), so the MuJoCo Warp backend (training/warp_backend.py) 
 one without touching the env. The CPU backend uses one persistent `mujoco.rollout.Rollout` thread pool with
 one MjData per thread; the position actuators of the model are the PD law with the torque limit,
 evaluated every physics step, so ctrl = joint targets q* held for `decimation` steps.
+A backend's StepResult holds numpy arrays (float64, on the host: the CPU backend) or torch tensors
+on the physics device (`torch_device`, MuJoCo Warp), and the env keeps its bookkeeping there.
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -15,6 +18,7 @@ import numpy as np
 from mujoco import rollout
 from solo12_description import constants as C
 from solo12_description import mujoco_model
+from solo12_description.arrays import constant, namespace
 
 from training.kinematics import rotate_world_to_base
 
@@ -31,7 +35,8 @@ STUMBLE_MIN_FORCE_N = 2.0
 
 @dataclass
 class StepResult:
-    """Batch state after one policy step; per-substep arrays where a max/mean over substeps matters."""
+    """Batch state after one policy step; per-substep arrays where a max/mean over substeps matters.
+    numpy arrays, or torch tensors on the physics device (PhysicsBackend.torch_device)."""
 
     qpos: np.ndarray  # (N, 19) world: base xyz, quat wxyz, joints
     qvel: np.ndarray  # (N, 18) free joint: world linear, base-frame angular; joints
@@ -48,6 +53,19 @@ class StepResult:
     thigh_contact: np.ndarray  # (N, 4) bool, any substep
 
 
+def host_copy(res: StepResult) -> StepResult:
+    """A numpy copy of a StepResult (floats as float64): what the Warp backend returned before the
+    env's bookkeeping moved to the device; for evaluators and tests that read it on the host."""
+
+    def host(values) -> np.ndarray:
+        if isinstance(values, np.ndarray):
+            return values.copy()
+        values = values.detach().cpu()
+        return (values.double() if values.is_floating_point() else values).numpy()
+
+    return StepResult(**{f.name: host(getattr(res, f.name)) for f in dataclasses.fields(res)})
+
+
 class PhysicsBackend(Protocol):
     num_envs: int
     decimation: int
@@ -55,6 +73,9 @@ class PhysicsBackend(Protocol):
     # True: every env steps on the same model structure (Warp), so the env gives each env a
     # friction/mass variant only; False: also the model of its terrain family (CPU).
     one_model_for_all_envs: bool
+    # None: StepResults are numpy on the host; else torch tensors on this torch device, where the
+    # env then keeps its per-step arrays too. set_state & co. take host numpy rows either way.
+    torch_device: str | None
 
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None: ...
 
@@ -64,7 +85,7 @@ class PhysicsBackend(Protocol):
 
     def set_mocap_pos(self, env_ids: np.ndarray, positions_m: np.ndarray) -> None: ...
 
-    def step(self, joint_targets_rad: np.ndarray) -> StepResult: ...
+    def step(self, joint_targets_rad: np.ndarray) -> StepResult: ...  # (N, 12), on torch_device if set
 
     def close(self) -> None: ...
 
@@ -92,8 +113,10 @@ def add_contact_sensors(spec: mujoco.MjSpec) -> None:
 
 def stumbling(net_force_n: np.ndarray) -> np.ndarray:
     """(..., 3) net contact forces of feet -> (...) bool: mostly horizontal (STUMBLE_FORCE_RATIO)."""
-    horizontal = np.linalg.norm(net_force_n[..., :2], axis=-1)
-    vertical = np.abs(net_force_n[..., 2])
+    xp = namespace(net_force_n)
+    planar = net_force_n[..., :2]
+    horizontal = xp.sqrt(xp.sum(planar * planar, axis=-1))  # np.linalg.norm's own sum
+    vertical = xp.abs(net_force_n[..., 2])
     return (horizontal > STUMBLE_FORCE_RATIO * vertical) & (horizontal > STUMBLE_MIN_FORCE_N)
 
 
@@ -124,9 +147,15 @@ class SensorReadout:
         self._foot_net_force = np.array([s[f + "_net_force"].start + np.arange(3) for f in C.FOOT_NAMES])
 
     def result(self, qpos: np.ndarray, qvel: np.ndarray, sensors: np.ndarray) -> StepResult:
-        """qpos (N, nq), qvel (N, nv) after the step; sensors (N, substeps, nsensordata)."""
+        """qpos (N, nq), qvel (N, nv) after the step; sensors (N, substeps, nsensordata); numpy, or
+        torch tensors on one device (the result is then on that device, in their dtype)."""
+        xp = namespace(qpos, sensors)
+
+        def at(index: np.ndarray):  # index arrays go to the device once
+            return constant(index, sensors, dtype=xp.int64)
+
         last = sensors[:, -1]
-        contacts = sensors[:, :, self._contact].max(axis=1) > 0.5
+        contacts = xp.max(sensors[:, :, at(self._contact)], axis=1) > 0.5
         # Base velocities from the state, not the sensors: mj_step evaluates sensors before it
         # integrates, so sensordata lags the returned state by one physics step. The free joint's
         # linear velocity is in the world frame, its angular velocity in the base frame.
@@ -134,13 +163,13 @@ class SensorReadout:
             qpos=qpos,
             qvel=qvel,
             base_lin_vel_local_mps=rotate_world_to_base(qpos[:, 3:7], qvel[:, :3]),
-            base_gyro_radps=qvel[:, 3:6].copy(),
-            joint_torque_nm=last[:, self._torque],
-            foot_pos_world_m=np.stack([last[:, s] for s in self._foot_pos], axis=1),
-            foot_vel_world_mps=np.stack([last[:, s] for s in self._foot_vel], axis=1),
-            foot_force_n=sensors[:, :, self._foot_touch].max(axis=1),
-            foot_net_force_n=last[:, self._foot_net_force],
-            foot_stumble=stumbling(sensors[:, :, self._foot_net_force]).any(axis=1),
+            base_gyro_radps=xp.asarray(qvel[:, 3:6], copy=True),
+            joint_torque_nm=last[:, at(self._torque)],
+            foot_pos_world_m=xp.stack([last[:, s] for s in self._foot_pos], axis=1),
+            foot_vel_world_mps=xp.stack([last[:, s] for s in self._foot_vel], axis=1),
+            foot_force_n=xp.max(sensors[:, :, at(self._foot_touch)], axis=1),
+            foot_net_force_n=last[:, at(self._foot_net_force)],
+            foot_stumble=xp.any(stumbling(sensors[:, :, at(self._foot_net_force)]), axis=1),
             base_contact=contacts[:, 0],
             thigh_contact=contacts[:, 1:],
         )
@@ -160,6 +189,7 @@ class MujocoRolloutBackend:
     """
 
     one_model_for_all_envs = False
+    torch_device = None  # numpy StepResults
 
     def __init__(
         self, models: list[mujoco.MjModel], num_envs: int, decimation: int, nthread: int = 2

@@ -18,12 +18,18 @@ hub hit the corridor's mouth with the base.
 A share of the envs on stair and obstacle tiles (forward_on_climb_probability) is sent forward
 the same way, along the heading they spawned with (no steering: any line out of the tile centre
 climbs). The rest keep Table V commands, so turning and sideways walking on steps stay practised.
+
+The commands live where the env's arrays do (numpy, or torch on the physics device); the draws
+always come from the host's numpy Generator, and only the resampled rows cross to the device.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.arrays import namespace
+
+from training.host_device import full, put_rows, zeros
 
 
 @dataclass(frozen=True)
@@ -60,14 +66,17 @@ def corridor_heading_target(
 
 
 class CommandSampler:
-    """Holds (N, 3) commands [vx, vy, yaw rate] and the heading targets of heading-mode envs."""
+    """Holds (N, 3) commands [vx, vy, yaw rate] and the heading targets of heading-mode envs, numpy
+    (device None) or torch tensors on `device`."""
 
-    def __init__(self, num_envs: int, ranges: CommandRanges, rng: np.random.Generator) -> None:
+    def __init__(
+        self, num_envs: int, ranges: CommandRanges, rng: np.random.Generator, device: str | None = None
+    ) -> None:
         self.ranges = ranges
         self.rng = rng
-        self.commands = np.zeros((num_envs, 3))
-        self.heading_target_rad = np.zeros(num_envs)
-        self.heading_mode = np.zeros(num_envs, dtype=bool)
+        self.commands = zeros((num_envs, 3), device)
+        self.heading_target_rad = zeros((num_envs,), device)
+        self.heading_mode = full((num_envs,), False, device, bool)
 
     def resample(self, env_ids: np.ndarray, forward_heading_rad: np.ndarray | None = None) -> None:
         """New commands for env_ids; forward_heading_rad (per env_id, NaN where there is none):
@@ -92,15 +101,14 @@ class CommandSampler:
             yaw_rate[along] = 0.0
             heading[along] = wrap_to_pi(forward_heading_rad[along])
             heading_mode[along] = True
-        self.commands[env_ids, 0] = vx
-        self.commands[env_ids, 1] = vy
-        self.commands[env_ids, 2] = yaw_rate
-        self.heading_target_rad[env_ids] = heading
-        self.heading_mode[env_ids] = heading_mode
+        put_rows(self.commands, env_ids, np.stack([vx, vy, yaw_rate], axis=1))
+        put_rows(self.heading_target_rad, env_ids, heading)
+        put_rows(self.heading_mode, env_ids, heading_mode)
 
     def update_heading_yaw_rate(self, base_yaw_rad: np.ndarray) -> None:
         """Yaw-rate command of heading-mode envs from their heading error (every step)."""
+        xp = namespace(self.commands)
         r = self.ranges
         err = wrap_to_pi(self.heading_target_rad - base_yaw_rad)
-        yaw_rate = np.clip(r.heading_gain * err, *r.yaw_rate_radps)
-        self.commands[:, 2] = np.where(self.heading_mode, yaw_rate, self.commands[:, 2])
+        yaw_rate = xp.clip(r.heading_gain * err, *r.yaw_rate_radps)
+        self.commands[:, 2] = xp.where(self.heading_mode, yaw_rate, self.commands[:, 2])

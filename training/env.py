@@ -6,8 +6,19 @@ bundle records) held; the position actuators run the PD law every physics step.
 Observations come from the shared solo12_policy.obs_spec builder (the policy node uses the same),
 heights from the shared sampler, terrain classes from the shared classifier. Terminations (base
 contact, |roll| > 2 rad) are kept apart from time-outs (extras["time_outs"]) so PPO bootstraps.
+
+Where the arrays live follows the backend (PhysicsBackend.torch_device): with the CPU backend the
+per-step bookkeeping is numpy on the host, as it always was; with MuJoCo Warp it is torch on the
+physics device, the same formulas (solo12_description.arrays), and `env.device` is that device,
+so rsl_rl keeps its storage there. The host keeps, in numpy: the episode counters (so it knows
+without asking the device which envs time out, resample commands or get pushed), the RNG and the
+draws of resets, commands, pushes and class noise (their rows go to the device, training/
+host_device.py), the terrain curriculum, and what the numpy-only terrain matrix needs
+(terrain_curriculum.MatrixTerrain). Per step the device sends back one (2, N) bool array: which
+envs are done and which of them fell.
 """
 
+import contextlib
 from dataclasses import dataclass
 
 import mujoco
@@ -16,6 +27,7 @@ import torch
 from rsl_rl.env import VecEnv
 from solo12_description import constants as C
 from solo12_description import mujoco_model
+from solo12_description.arrays import constant, float_dtype, namespace
 from solo12_policy import obs_spec
 from solo12_policy.action_spec import check_action_clip, targets_from_action
 from solo12_terrain_classifier.classes import CLASS_ID, CLASS_OF_TYPE, TERRAIN_CLASSES
@@ -29,6 +41,7 @@ from training.backend import (
     disable_self_collisions,
 )
 from training.commands import CommandSampler, corridor_heading_target
+from training.host_device import from_host, full, ids_on, put_rows, to_host, to_torch, zeros
 from training.kinematics import quat_wxyz_to_rpy, rotate_world_to_base
 from training.randomisation import PushSchedule, make_model_variants
 from training.reward_terms import RewardState
@@ -71,11 +84,16 @@ class Solo12Env(VecEnv):
         if backend is None:
             backend = self._make_backend(cfg)
         self.backend = backend
+        # None: numpy bookkeeping on the host (CPU backend); else the torch device of the physics.
+        self.array_device: str | None = getattr(backend, "torch_device", None)
+        if self.array_device is not None:
+            self.device = self.array_device  # rsl_rl keeps its storage where the env's tensors are
+        dev = self.array_device
         # CPU MuJoCo: one model per terrain family, each env on its family's; Warp: one for all.
         self._per_env_family = not getattr(backend, "one_model_for_all_envs", False)
         families = len(self.terrain.model_families) if self._per_env_family else 1
         self.variants_per_family = max(1, len(getattr(backend, "models", [None])) // families)
-        self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng)
+        self.commands = CommandSampler(cfg.num_envs, cfg.commands, self.rng, dev)
         self.resample_steps = max(1, int(round(cfg.commands.resample_period_s / self.dt_s)))
         self.pushes = PushSchedule(cfg.randomisation, self.dt_s, self.rng)
         tables = load_scale_tables(
@@ -90,13 +108,15 @@ class Solo12Env(VecEnv):
         self._episode_step = np.zeros(n, dtype=np.int64)
         # Steps since the reset: the runner's random first episode lengths shift _episode_step only.
         self._lived_steps = np.zeros(n, dtype=np.int64)
-        self.actions = np.zeros((n, C.NUM_JOINTS))
-        self.q_target = np.tile(C.NOMINAL_JOINT_POS, (n, 1))
-        self.last_q_target = self.q_target.copy()
-        self.last_last_q_target = self.q_target.copy()
-        self.last_foot_contact = np.zeros((n, 4), dtype=bool)
-        self.feet_air_time_s = np.zeros((n, 4))
-        self.class_ids = np.full(n, CLASS_ID["flat"], dtype=np.int64)
+        self.actions = zeros((n, C.NUM_JOINTS), dev)
+        self.q_target = from_host(np.tile(C.NOMINAL_JOINT_POS, (n, 1)), dev)
+        self.last_q_target = self.q_target.copy() if dev is None else self.q_target.clone()
+        self.last_last_q_target = self.q_target.copy() if dev is None else self.q_target.clone()
+        self.last_foot_contact = zeros((n, 4), dev, bool)
+        self.feet_air_time_s = zeros((n, 4), dev)
+        self.class_ids = full((n,), CLASS_ID["flat"], dev, int)
+        # Observation noise: the host Generator for numpy, a generator of the device for tensors.
+        self._noise_rng = self.rng if dev is None else torch.Generator(device=dev).manual_seed(cfg.seed)
         # Trench/bridge envs walk along the corridor they face (commands.py); NaN: free commands.
         self.corridor_heading_rad = np.full(n, np.nan)
         # A share of stair/obstacle envs walks forward along its spawn heading; NaN: free commands.
@@ -131,9 +151,17 @@ class Solo12Env(VecEnv):
         self.rewards.iteration = iteration
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        a = actions.detach().cpu().numpy().astype(np.float64)
+        with self._device_scope():
+            return self._step(actions)
+
+    def _step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        if self.array_device is None:
+            a = actions.detach().cpu().numpy().astype(np.float64)
+        else:
+            a = actions.detach().to(self.array_device, self.q_target.dtype)
+        xp = namespace(a)
         # A NaN action (never expected) must not reach the physics: hold the nominal pose instead.
-        a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
+        a = xp.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
         self.last_last_q_target[:] = self.last_q_target
         self.last_q_target[:] = self.q_target
         self.actions, self.q_target = targets_from_action(a, self.cfg.clip_actions)
@@ -145,10 +173,14 @@ class Solo12Env(VecEnv):
         rpy = quat_wxyz_to_rpy(res.qpos[:, 3:7])
         self._steer_along_corridors(res.qpos[:, :2])
         self.commands.update_heading_yaw_rate(rpy[:, 2])
-        non_finite = ~(np.all(np.isfinite(res.qpos), axis=1) & np.all(np.isfinite(res.qvel), axis=1))
-        terminated = res.base_contact | (np.abs(rpy[:, 0]) > self.cfg.terminate_roll_rad) | non_finite
-        # Leaving the terrain is cut like a time-out: bootstrapped, not penalised.
-        time_out = (self._episode_step >= self.max_episode_length) | self.terrain.off_field(res.qpos[:, :2])
+        finite = xp.all(xp.isfinite(res.qpos), axis=1) & xp.all(xp.isfinite(res.qvel), axis=1)
+        terminated = res.base_contact | (xp.abs(rpy[:, 0]) > self.cfg.terminate_roll_rad) | ~finite
+        # Leaving the terrain is cut like a time-out: bootstrapped, not penalised. The episode
+        # counters are the host's: only their verdict goes to the device.
+        timed_out = self._episode_step >= self.max_episode_length
+        if self.array_device is not None:
+            timed_out = torch.from_numpy(timed_out).to(self.array_device)
+        time_out = timed_out | self.terrain.off_field(res.qpos[:, :2])
         done = terminated | time_out
 
         foot_contact = res.foot_force_n > FOOT_CONTACT_FORCE_N
@@ -157,8 +189,8 @@ class Solo12Env(VecEnv):
         filtered_contact = foot_contact | self.last_foot_contact
         self.feet_air_time_s += self.dt_s
         touchdown = filtered_contact & (self.feet_air_time_s > self.dt_s)
-        touchdown_air_time = np.where(touchdown, self.feet_air_time_s, 0.0)
-        self.feet_air_time_s[filtered_contact] = 0.0
+        touchdown_air_time = xp.where(touchdown, self.feet_air_time_s, 0.0)
+        self.feet_air_time_s = xp.where(filtered_contact, 0.0, self.feet_air_time_s)
         terrain_z = self.terrain.height_at(res.qpos[:, :2])
         foot_ground = self.terrain.height_at(res.foot_pos_world_m[:, :, :2].reshape(-1, 2)).reshape(-1, 4)
         state = RewardState(
@@ -189,27 +221,33 @@ class Solo12Env(VecEnv):
             self.class_ids = self._with_class_noise(raw_class_ids)
         reward, per_term = self.rewards.compute(state, self.class_ids)
         if self.curriculum.enabled:
+            # Host bookkeeping of the terrain episodes: base x y, labels, stumbles come to the host.
+            base_xy = to_host(res.qpos[:, :2])
             own_class = self._own_class_of_column[self.curriculum.cols]
-            own_label = None if raw_class_ids is None else raw_class_ids == own_class
-            on_own_ground = self.terrain.label_at(res.qpos[:, :2]) == own_class
+            own_label = None if raw_class_ids is None else to_host(raw_class_ids) == own_class
+            on_own_ground = self.terrain.label_at(base_xy) == own_class
             all_ids = np.arange(self.num_envs)
-            radius = np.linalg.norm(res.qpos[:, :2] - self.curriculum.tile_centres(all_ids), axis=1)
-            self.episodes.observe(radius, on_own_ground, own_label, res.foot_stumble.any(axis=1))
+            radius = np.linalg.norm(base_xy - self.curriculum.tile_centres(all_ids), axis=1)
+            self.episodes.observe(radius, on_own_ground, own_label, to_host(xp.any(res.foot_stumble, axis=1)))
 
-        log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
-        log["Metrics/terminated_frac"] = float(terminated.mean())
-        log["Metrics/lin_vel_err_mps"] = float(
-            np.mean(np.abs(self.commands.commands[:, :2] - res.base_lin_vel_local_mps[:, :2]))
+        log = {f"Episode_Reward/{k}": self._mean(v) for k, v in per_term.items()}
+        log["Metrics/terminated_frac"] = self._mean(xp.astype(terminated, float_dtype(xp, a)))
+        log["Metrics/lin_vel_err_mps"] = self._mean(
+            xp.abs(self.commands.commands[:, :2] - res.base_lin_vel_local_mps[:, :2])
         )
-        log["Metrics/yaw_err_radps"] = float(
-            np.mean(np.abs(self.commands.commands[:, 2] - res.base_gyro_radps[:, 2]))
+        log["Metrics/yaw_err_radps"] = self._mean(
+            xp.abs(self.commands.commands[:, 2] - res.base_gyro_radps[:, 2])
         )
         log["Curriculum/penalty_factor"] = self.rewards.curriculum.factor(self.rewards.iteration)
-        done_ids = np.nonzero(done)[0]
+        # The one read of the device per step (it waits for the step's physics and bookkeeping).
+        done_host, fell_host = (
+            to_host(xp.stack([done, terminated])) if self.array_device else (done, terminated)
+        )
+        done_ids = np.nonzero(done_host)[0]
         self.finished = None
         if len(done_ids):
             if self.curriculum.enabled:
-                log.update(self._finish_terrain_episodes(done_ids, res, terminated[done_ids]))
+                log.update(self._finish_terrain_episodes(done_ids, res, fell_host[done_ids]))
             self._reset_envs(done_ids)
 
         # Command resampling and pushes for envs still running.
@@ -222,11 +260,17 @@ class Solo12Env(VecEnv):
         if heights is not None and len(done_ids):
             # Reset envs moved to their spawn point: re-sample only their rows (sampling all
             # 1024 maps twice per step cost ~20 % of a terrain-task step).
-            heights[done_ids] = self._heights(self.last_step, done_ids)
+            heights[ids_on(done_ids, heights)] = self._heights(self.last_step, done_ids)
         self._obs = self._observe(heights)
-        self.extras = {"time_outs": torch.from_numpy(time_out & ~terminated), "log": log}
-        rew = torch.from_numpy(reward.astype(np.float32))
-        return self._obs, rew, torch.from_numpy(done.astype(np.int64)), self.extras
+        self.extras = {"time_outs": to_torch(time_out & ~terminated), "log": log}
+        rew = to_torch(xp.astype(reward, xp.float32))
+        return self._obs, rew, to_torch(xp.astype(done, xp.int64)), self.extras
+
+    def _mean(self, values: np.ndarray) -> float | torch.Tensor:
+        """A logged mean: a float on the host, a 0-d tensor on the device (rsl_rl averages the
+        steps' values at the end of the iteration, so no step waits for it)."""
+        xp = namespace(values)
+        return float(values.mean()) if self.array_device is None else xp.mean(values)
 
     def state_dict(self) -> dict:
         """What a checkpoint needs besides PPO's: the curriculum's tiles and the env's RNG."""
@@ -297,10 +341,16 @@ class Solo12Env(VecEnv):
 
     # --- internals --------------------------------------------------------------------------------
 
+    def _device_scope(self) -> contextlib.AbstractContextManager:
+        """Inference mode around every change of the env's tensors on the device: rsl_rl steps the
+        env in inference mode, and a tensor made there may be changed in place only there."""
+        return torch.inference_mode() if self.array_device is not None else contextlib.nullcontext()
+
     def _start_all_episodes(self) -> None:
-        self._reset_envs(np.arange(self.num_envs))
-        self.last_step = self.backend.step(self.q_target)
-        self._obs = self._observe()
+        with self._device_scope():
+            self._reset_envs(np.arange(self.num_envs))
+            self.last_step = self.backend.step(self.q_target)
+            self._obs = self._observe()
 
     def _steer_along_corridors(self, base_xy_m: np.ndarray) -> None:
         """Heading targets of trench/bridge envs: back to their corridor's axis (commands.py)."""
@@ -308,10 +358,10 @@ class Solo12Env(VecEnv):
         if len(ids) == 0:
             return
         axis = self.corridor_heading_rad[ids]
-        offset = base_xy_m[ids] - self.curriculum.tile_centres(ids)
+        offset = to_host(base_xy_m[ids_on(ids, base_xy_m)]) - self.curriculum.tile_centres(ids)
         lateral = -np.sin(axis) * offset[:, 0] + np.cos(axis) * offset[:, 1]
         lookahead = self.cfg.commands.corridor_lookahead_m
-        self.commands.heading_target_rad[ids] = corridor_heading_target(axis, lateral, lookahead)
+        put_rows(self.commands.heading_target_rad, ids, corridor_heading_target(axis, lateral, lookahead))
 
     def _finish_terrain_episodes(self, done_ids: np.ndarray, res: StepResult, fell: np.ndarray) -> dict:
         """Curriculum verdicts on finished episodes, moves up/down, and their per-type log values."""
@@ -319,8 +369,8 @@ class Solo12Env(VecEnv):
         # A time-out is judged by the time the episode lasted (the runner shortens first episodes
         # at random); a fall by the whole episode it cut short, as legged_gym judges every episode.
         elapsed_s = np.where(fell, self.cfg.episode_length_s, self._lived_steps[done_ids] * self.dt_s)
-        base_xy = res.qpos[done_ids, :2]
-        commands = self.commands.commands[done_ids]
+        base_xy = to_host(res.qpos[ids_on(done_ids, res.qpos), :2])
+        commands = to_host(self.commands.commands[ids_on(done_ids, res.qpos)])
         moved_up, moved_down = cur.verdicts(cur.spawn_xy_m[done_ids], base_xy, commands, elapsed_s)
         types = cur.types_of(done_ids)
         log = {"Curriculum/terrain_level": cur.update(done_ids, base_xy, commands, elapsed_s)}
@@ -333,6 +383,8 @@ class Solo12Env(VecEnv):
         return log
 
     def _reset_envs(self, env_ids: np.ndarray) -> None:
+        """New episodes for env_ids: drawn on the host, their rows written to the backend and to
+        the env's arrays (on the device: only these rows cross)."""
         n = len(env_ids)
         xy, yaw = self.curriculum.spawn(env_ids)
         narrow = self.curriculum.on_narrow_tile(env_ids)
@@ -360,19 +412,25 @@ class Solo12Env(VecEnv):
         self._episode_step[env_ids] = 0
         self._lived_steps[env_ids] = 0
         self.episodes.reset(env_ids)
-        self.actions[env_ids] = 0.0
-        self.q_target[env_ids] = C.NOMINAL_JOINT_POS
-        self.last_q_target[env_ids] = C.NOMINAL_JOINT_POS
-        self.last_last_q_target[env_ids] = C.NOMINAL_JOINT_POS
-        self.last_foot_contact[env_ids] = False
-        self.feet_air_time_s[env_ids] = 0.0
+        rows = ids_on(env_ids, self.q_target)
+        nominal = constant(C.NOMINAL_JOINT_POS, self.q_target)
+        self.actions[rows] = 0.0
+        self.q_target[rows] = nominal
+        self.last_q_target[rows] = nominal
+        self.last_last_q_target[rows] = nominal
+        self.last_foot_contact[rows] = False
+        self.feet_air_time_s[rows] = 0.0
         self._resample_commands(env_ids)
         if self.last_step is not None:
             # Observations after a reset show the spawn state, not the fall that ended the episode.
-            self.last_step.qpos[env_ids] = qpos
-            self.last_step.qvel[env_ids] = qvel
-            self.last_step.base_lin_vel_local_mps[env_ids] = rotate_world_to_base(qpos[:, 3:7], qvel[:, :3])
-            self.last_step.base_gyro_radps[env_ids] = 0.0
+            put_rows(self.last_step.qpos, env_ids, qpos)
+            put_rows(self.last_step.qvel, env_ids, qvel)
+            put_rows(
+                self.last_step.base_lin_vel_local_mps,
+                env_ids,
+                rotate_world_to_base(qpos[:, 3:7], qvel[:, :3]),
+            )
+            self.last_step.base_gyro_radps[rows] = 0.0
 
     def _resample_commands(self, env_ids: np.ndarray) -> None:
         corridor = self.corridor_heading_rad[env_ids]
@@ -381,14 +439,15 @@ class Solo12Env(VecEnv):
         )
 
     def _heights(self, res: StepResult, env_ids: np.ndarray | None = None) -> np.ndarray:
-        qpos = res.qpos if env_ids is None else res.qpos[env_ids]
+        qpos = res.qpos if env_ids is None else res.qpos[ids_on(env_ids, res.qpos)]
         return self.terrain.sample_height_map(qpos[:, :2], qpos[:, 3:7])
 
     def _with_class_noise(self, raw_class_ids: np.ndarray) -> np.ndarray:
-        """Paper Table III: a share of envs gets a random class instead of the classifier's."""
-        ids = raw_class_ids.copy()
+        """Paper Table III: a share of envs gets a random class instead of the classifier's (drawn
+        on the host, the noisy rows sent to the device)."""
+        ids = raw_class_ids.copy() if isinstance(raw_class_ids, np.ndarray) else raw_class_ids.clone()
         noisy = self.rng.random(len(ids)) < self.cfg.class_noise_probability
-        ids[noisy] = self.rng.integers(0, len(TERRAIN_CLASSES), int(noisy.sum()))
+        put_rows(ids, np.flatnonzero(noisy), self.rng.integers(0, len(TERRAIN_CLASSES), int(noisy.sum())))
         return ids
 
     def _observe(self, heights: np.ndarray | None = None) -> TensorDict:
@@ -399,8 +458,12 @@ class Solo12Env(VecEnv):
             res, self.commands.commands, self.actions, heights if self.uses_heights else None, self.obs_terms
         )
         if self.cfg.obs_noise:
-            obs = obs_spec.add_noise(obs, self.rng, self.obs_terms)
-        obs_t = torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+            obs = obs_spec.add_noise(obs, self._noise_rng, self.obs_terms)
+        obs_t = (
+            torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))
+            if isinstance(obs, np.ndarray)
+            else obs
+        )
         return TensorDict({"policy": obs_t}, batch_size=[self.num_envs])
 
 
@@ -409,7 +472,7 @@ def robot_state_from_step(res: StepResult) -> "obs_spec.RobotState":
     quat_wxyz = res.qpos[:, 3:7]
     return obs_spec.RobotState(
         base_pos_m=res.qpos[:, :3],
-        base_quat_xyzw=np.concatenate([quat_wxyz[:, 1:], quat_wxyz[:, :1]], axis=1),
+        base_quat_xyzw=namespace(quat_wxyz).concat([quat_wxyz[:, 1:], quat_wxyz[:, :1]], axis=1),
         base_lin_vel_body_mps=res.base_lin_vel_local_mps,
         base_ang_vel_body_radps=res.base_gyro_radps,
         joint_pos_rad=res.qpos[:, 7:],

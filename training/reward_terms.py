@@ -5,6 +5,8 @@ Each term reads a RewardState (arrays filled once per step by the env) and retur
 rewards.yaml). No term changes any state: air time, last targets and contacts are updated by the
 env, once per step, whether or not a term is switched on. The terrain gating of the paper's code
 (e.g. foot clearance off in trench) is not inside the terms: it is the per-class scale table.
+The arrays are numpy (float64, the CPU backend) or torch tensors on the physics device (MuJoCo
+Warp); each term is written once against their array namespace, `s.xp`.
 """
 
 from collections.abc import Callable
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from solo12_description import constants as C
+from solo12_description.arrays import constant, float_dtype, namespace
 
 TRACKING_SIGMA = 0.25  # (m/s)^2 and (rad/s)^2, legged_gym tracking_sigma
 FOOT_HEIGHT_TARGET_M = 0.08
@@ -48,25 +51,39 @@ class RewardState:
     terminated: np.ndarray  # (N,) bool, ended by a fall (not by a time-out)
     touchdown_air_time_s: np.ndarray  # (N, 4) swing time of feet that touched down this step, else 0
 
+    @property
+    def xp(self):
+        """The array namespace of the state (numpy, or torch on the physics device)."""
+        return namespace(self.commands)
+
+    def count(self, flags: np.ndarray) -> np.ndarray:
+        """(N, k) bool -> (N,) how many are set, as floats of the state's dtype."""
+        xp = self.xp
+        return xp.astype(xp.sum(flags, axis=1), float_dtype(xp, self.commands))
+
 
 def reward_tracking_lin_vel(s: RewardState) -> np.ndarray:
-    err = np.sum(np.square(s.commands[:, :2] - s.base_lin_vel_mps[:, :2]), axis=1)
-    return np.exp(-err / TRACKING_SIGMA)
+    xp = s.xp
+    err = xp.sum(xp.square(s.commands[:, :2] - s.base_lin_vel_mps[:, :2]), axis=1)
+    return xp.exp(-err / TRACKING_SIGMA)
 
 
 def reward_tracking_ang_vel(s: RewardState) -> np.ndarray:
-    err = np.square(s.commands[:, 2] - s.base_ang_vel_radps[:, 2])
-    return np.exp(-err / TRACKING_SIGMA)
+    xp = s.xp
+    err = xp.square(s.commands[:, 2] - s.base_ang_vel_radps[:, 2])
+    return xp.exp(-err / TRACKING_SIGMA)
 
 
 def _foot_speed_mps(s: RewardState) -> np.ndarray:
-    return np.sqrt(np.sum(np.square(s.foot_vel_xy_world_mps), axis=2))  # (N, 4)
+    xp = s.xp
+    return xp.sqrt(xp.sum(xp.square(s.foot_vel_xy_world_mps), axis=2))  # (N, 4)
 
 
 def cost_foot_clearance(s: RewardState) -> np.ndarray:
     """Swing feet away from the target height, weighted by their horizontal speed."""
-    height_err = np.square(s.foot_height_m - FOOT_HEIGHT_TARGET_M)
-    return np.sum(height_err * _foot_speed_mps(s), axis=1)
+    xp = s.xp
+    height_err = xp.square(s.foot_height_m - FOOT_HEIGHT_TARGET_M)
+    return xp.sum(height_err * _foot_speed_mps(s), axis=1)
 
 
 def cost_foot_clearance_tunnel_bridge(s: RewardState) -> np.ndarray:
@@ -75,61 +92,68 @@ def cost_foot_clearance_tunnel_bridge(s: RewardState) -> np.ndarray:
 
 
 def cost_foot_slip(s: RewardState) -> np.ndarray:
-    return np.sum(s.foot_contact * np.square(_foot_speed_mps(s)), axis=1)
+    xp = s.xp
+    return xp.sum(s.foot_contact * xp.square(_foot_speed_mps(s)), axis=1)
 
 
 def cost_pitch(s: RewardState) -> np.ndarray:
-    return np.square(s.pitch_rad)
+    return s.xp.square(s.pitch_rad)
 
 
 def cost_roll(s: RewardState) -> np.ndarray:
-    return np.square(s.roll_rad)
+    return s.xp.square(s.roll_rad)
 
 
 def reward_roll_in_tunnel(s: RewardState) -> np.ndarray:
     """Leaning about 0.2 rad (either side) helps the legs fit a narrow trench."""
-    return np.exp(-np.abs(np.abs(s.roll_rad) - TRENCH_ROLL_TARGET_RAD))
+    xp = s.xp
+    return xp.exp(-xp.abs(xp.abs(s.roll_rad) - TRENCH_ROLL_TARGET_RAD))
 
 
 def reward_roll_on_bridge(s: RewardState) -> np.ndarray:
     """The paper code's active bridge term, exp(-|roll - 0.2|) (scale +0.3): a slight lean on a
     narrow path. Its older roll^2 (commented out there) paid the robot for rolling off the edge."""
-    return np.exp(-np.abs(s.roll_rad - BRIDGE_ROLL_TARGET_RAD))
+    xp = s.xp
+    return xp.exp(-xp.abs(s.roll_rad - BRIDGE_ROLL_TARGET_RAD))
 
 
 def cost_vel_z(s: RewardState) -> np.ndarray:
-    return np.square(s.base_lin_vel_mps[:, 2])
+    return s.xp.square(s.base_lin_vel_mps[:, 2])
 
 
 def cost_joint_pose(s: RewardState) -> np.ndarray:
-    return np.sum(np.square(s.joint_pos_rad - C.NOMINAL_JOINT_POS), axis=1)
+    xp = s.xp
+    return xp.sum(xp.square(s.joint_pos_rad - constant(C.NOMINAL_JOINT_POS, s.joint_pos_rad)), axis=1)
 
 
 def cost_power_loss(s: RewardState) -> np.ndarray:
     """Friction power plus Joule losses of the motors (W)."""
+    xp = s.xp
     dq = s.joint_vel_radps
-    tau_friction = COULOMB_FRICTION_NM * np.sign(dq) + VISCOUS_FRICTION_NM_S * dq
+    tau_friction = COULOMB_FRICTION_NM * xp.sign(dq) + VISCOUS_FRICTION_NM_S * dq
     friction_power = tau_friction * dq
-    joule_power = np.square(s.torques_nm + tau_friction) / JOULE_LOSS_CONSTANT
-    return np.sum(friction_power + joule_power, axis=1)
+    joule_power = xp.square(s.torques_nm + tau_friction) / JOULE_LOSS_CONSTANT
+    return xp.sum(friction_power + joule_power, axis=1)
 
 
 def cost_smoothness_1(s: RewardState) -> np.ndarray:
-    return np.sum(np.square(s.q_target_rad - s.last_q_target_rad), axis=1)
+    xp = s.xp
+    return xp.sum(xp.square(s.q_target_rad - s.last_q_target_rad), axis=1)
 
 
 def cost_smoothness_2(s: RewardState) -> np.ndarray:
+    xp = s.xp
     second_diff = s.q_target_rad - 2.0 * s.last_q_target_rad + s.last_last_q_target_rad
-    return np.sum(np.square(second_diff), axis=1)
+    return xp.sum(xp.square(second_diff), axis=1)
 
 
 def cost_collision(s: RewardState) -> np.ndarray:
-    return np.sum(s.thigh_contact, axis=1).astype(np.float64)
+    return s.count(s.thigh_contact)
 
 
 def cost_stumble(s: RewardState) -> np.ndarray:
     """Feet pushing into a vertical face (legged_gym's stumble term, per foot, not any-foot)."""
-    return np.sum(s.foot_stumble, axis=1).astype(np.float64)
+    return s.count(s.foot_stumble)
 
 
 def cost_collision_tunnel(s: RewardState) -> np.ndarray:
@@ -138,25 +162,28 @@ def cost_collision_tunnel(s: RewardState) -> np.ndarray:
 
 
 def cost_base_height(s: RewardState) -> np.ndarray:
-    return np.square(s.base_height_m - BASE_HEIGHT_TARGET_M)
+    return s.xp.square(s.base_height_m - BASE_HEIGHT_TARGET_M)
 
 
 def cost_termination(s: RewardState) -> np.ndarray:
-    return s.terminated.astype(np.float64)
+    xp = s.xp
+    return xp.astype(s.terminated, float_dtype(xp, s.commands))
 
 
 def cost_torque_limits(s: RewardState) -> np.ndarray:
-    excess = np.clip(np.abs(s.torques_nm) - C.TORQUE_LIMIT_NM * C.SOFT_TORQUE_LIMIT, 0.0, None)
-    return np.exp(np.sum(excess, axis=1)) - 1.0
+    xp = s.xp
+    excess = xp.clip(xp.abs(s.torques_nm) - C.TORQUE_LIMIT_NM * C.SOFT_TORQUE_LIMIT, 0.0, None)
+    return xp.exp(xp.sum(excess, axis=1)) - 1.0
 
 
 def cost_torques(s: RewardState) -> np.ndarray:
-    return np.sum(np.square(s.torques_nm), axis=1)
+    xp = s.xp
+    return xp.sum(xp.square(s.torques_nm), axis=1)
 
 
 def reward_lin_vel_x_in_tunnel_bridge(s: RewardState) -> np.ndarray:
     """Forward speed squared (paper code, scale 0 there): available to push through corridors."""
-    return np.square(s.base_lin_vel_mps[:, 0])
+    return s.xp.square(s.base_lin_vel_mps[:, 0])
 
 
 FEET_AIR_TIME_TARGET_S = 0.25  # swing time rewarded per touchdown, at most (SOLO12 steps ~2 Hz)
@@ -169,9 +196,11 @@ def reward_feet_air_time(s: RewardState) -> np.ndarray:
     Not in the paper code's set: it makes stepping emerge within a few hundred CPU iterations.
     Capped rather than shifted by the target so the term stays >= 0.
     """
-    moving = np.linalg.norm(s.commands[:, :2], axis=1) > MOVING_COMMAND_MPS
-    per_foot = np.minimum(s.touchdown_air_time_s, FEET_AIR_TIME_TARGET_S)
-    return np.sum(per_foot, axis=1) * moving
+    xp = s.xp
+    planar = s.commands[:, :2]
+    moving = xp.sqrt(xp.sum(planar * planar, axis=1)) > MOVING_COMMAND_MPS  # np.linalg.norm's own sum
+    per_foot = xp.clip(s.touchdown_air_time_s, None, FEET_AIR_TIME_TARGET_S)  # min(t, target)
+    return xp.sum(per_foot, axis=1) * moving
 
 
 TermFn = Callable[[RewardState], np.ndarray]

@@ -3,6 +3,8 @@
 The scale table of each env is picked every step by the class the shared terrain classifier gives
 its height map (with the paper's 5 % classification noise, applied by the env). Tables are
 checked when built: every scale names a term, every term has a scale, signs match the names.
+The terms run on the state's arrays (numpy, or torch on the physics device); the scale tables
+stay numpy and go to the device once per learning iteration (the penalty factor changes them).
 """
 
 from dataclasses import dataclass
@@ -10,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from solo12_description.arrays import is_numpy, namespace
 from solo12_terrain_classifier.classes import TERRAIN_CLASSES
 
 from training.reward_terms import REWARD_TERMS, RewardState
@@ -106,18 +109,27 @@ class RewardManager:
         self.dt_s = dt_s
         self.curriculum = curriculum
         self.iteration = 0
+        self._device_table: tuple | None = None  # ((iteration, device, dtype), table there)
 
-    def scales_for(self, class_ids: np.ndarray) -> np.ndarray:
-        """(N, n_terms) scales with the penalty curriculum factor applied to negative ones."""
+    def scales_for(self, class_ids: np.ndarray, dtype=None) -> np.ndarray:
+        """(N, n_terms) scales with the penalty curriculum factor applied to negative ones; class_ids
+        numpy (a numpy table) or a tensor (the table in `dtype` on its device, once per iteration)."""
         factor = self.curriculum.factor(self.iteration)
         table = np.where(self.negative, self.scales * factor, self.scales)
-        return table[class_ids]
+        xp = namespace(class_ids)
+        if is_numpy(xp):
+            return table[class_ids]
+        key = (self.iteration, class_ids.device, dtype)
+        if self._device_table is None or self._device_table[0] != key:
+            self._device_table = (key, xp.asarray(table, dtype=dtype, device=class_ids.device))
+        return self._device_table[1][class_ids]
 
     def compute(self, state: RewardState, class_ids: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Total reward (N,) and each term's weighted contribution (N,) by name."""
-        values = np.stack([REWARD_TERMS[t](state) for t in self.term_names], axis=1)
-        weighted = self.scales_for(class_ids) * values * self.dt_s
+        xp = state.xp
+        values = xp.stack([REWARD_TERMS[t](state) for t in self.term_names], axis=1)
+        weighted = self.scales_for(class_ids, values.dtype) * values * self.dt_s
         # A non-finite term (never expected) must not poison PPO: count it as zero.
-        weighted = np.nan_to_num(weighted, nan=0.0, posinf=0.0, neginf=0.0)
+        weighted = xp.nan_to_num(weighted, nan=0.0, posinf=0.0, neginf=0.0)
         per_term = {t: weighted[:, i] for i, t in enumerate(self.term_names)}
-        return weighted.sum(axis=1), per_term
+        return xp.sum(weighted, axis=1), per_term

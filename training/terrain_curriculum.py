@@ -19,6 +19,7 @@ curriculum's progress per type is kept.
 
 import numpy as np
 from solo12_description import mujoco_model
+from solo12_description.arrays import float_dtype, namespace
 from solo12_description.constants import HEIGHT_MAP_SIZE
 from solo12_terrain_classifier import terrain as terrain_gen
 from solo12_terrain_classifier.classes import CLASS_ID
@@ -26,6 +27,7 @@ from solo12_terrain_classifier.classifier import make_classifier
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 from solo12_terrain_classifier.solids import add_boxes_to_mjspec
 
+from training.host_device import to_device, to_host
 from training.terrain_kits import TerrainKits
 
 NARROW_TYPES = ("trench", "bridge")
@@ -40,8 +42,17 @@ TERRAIN_GEOM = "terrain"
 OFF_FIELD_MARGIN_M = 1.0
 
 
+def _zeros_per_row(xy_m: np.ndarray, width: int | None = None, dtype=None) -> np.ndarray:
+    """Zeros with one row per point of xy_m (numpy float64, or on the device of a tensor)."""
+    xp = namespace(xy_m)
+    shape = (xy_m.shape[0],) if width is None else (xy_m.shape[0], width)
+    device = None if isinstance(xy_m, np.ndarray) else xy_m.device
+    return xp.zeros(shape, dtype=float_dtype(xp, xy_m) if dtype is None else dtype, device=device)
+
+
 class FlatTerrain:
-    """Infinite plane at z = 0 (the model's floor geom): every env spawns at the origin of its own world."""
+    """Infinite plane at z = 0 (the model's floor geom): every env spawns at the origin of its own world.
+    Its lookups take numpy or device tensors and answer in kind (no host copy)."""
 
     is_flat = True
     has_plane = True  # build_spec(floor=True)
@@ -60,20 +71,20 @@ class FlatTerrain:
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
         """Bases past the edge of the ground (none: the plane is infinite)."""
-        return np.zeros(len(xy_m), dtype=bool)
+        return _zeros_per_row(xy_m, dtype=namespace(xy_m).bool)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
-        return np.zeros(len(xy_m))
+        return _zeros_per_row(xy_m)
 
     def sample_height_map(self, base_xy_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
-        return np.zeros((len(base_xy_m), HEIGHT_MAP_SIZE), dtype=np.float32)
+        return _zeros_per_row(base_xy_m, HEIGHT_MAP_SIZE, dtype=namespace(base_xy_m).float32)
 
     def kit_positions(self, levels: np.ndarray, cols: np.ndarray) -> np.ndarray | None:
         """Mocap positions of the terrain's box kits for envs on these tiles (None: no kits)."""
         return None
 
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
-        return np.full(len(height_maps_m), CLASS_ID["flat"], dtype=np.int64)
+        return _zeros_per_row(height_maps_m, dtype=namespace(height_maps_m).int64) + CLASS_ID["flat"]
 
 
 class LevelHeightfieldTerrain(FlatTerrain):
@@ -95,11 +106,18 @@ class LevelHeightfieldTerrain(FlatTerrain):
         mujoco_model.use_heightfield_contacts(spec, TERRAIN_GEOM)
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
-        return np.any(np.abs(xy_m) > self.HALF_SIZE_M - OFF_FIELD_MARGIN_M, axis=1)
+        xp = namespace(xy_m)
+        return xp.any(xp.abs(xy_m) > self.HALF_SIZE_M - OFF_FIELD_MARGIN_M, axis=1)
 
 
 class MatrixTerrain:
-    """The shared generator's terrain matrix: MuJoCo heightfield and box kits, sampler, classifier."""
+    """The shared generator's terrain matrix: MuJoCo heightfield and box kits, sampler, classifier.
+
+    The heightfield lookups, the height-map sampler and the classifier are numpy: given device
+    tensors (the env on MuJoCo Warp) they copy exactly their inputs to the host (base and foot
+    x y, base quaternions, height maps) and their results back. That is the host copy per step
+    of the terrain tasks; off_field stays on the device.
+    """
 
     is_flat = False
     has_plane = False
@@ -157,11 +175,13 @@ class MatrixTerrain:
         return self.kits.positions_for(levels, cols)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
-        return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
+        xy = to_host(xy_m)
+        return to_device(np.asarray(self.field.height_at(xy[:, 0], xy[:, 1]), dtype=np.float64), xy_m)
 
     def label_at(self, xy_m: np.ndarray) -> np.ndarray:
         """The generator's class id of the ground at each point (nearest vertex)."""
-        return np.asarray(self.field.label_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.int64)
+        xy = to_host(xy_m)
+        return np.asarray(self.field.label_at(xy[:, 0], xy[:, 1]), dtype=np.int64)
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
         """Bases within OFF_FIELD_MARGIN_M of the heightfield's edge (past it there is no ground)."""
@@ -172,10 +192,12 @@ class MatrixTerrain:
 
     def sample_height_map(self, base_xy_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
         """Heights around bases (N, 2) with MuJoCo (w x y z) orientations (N, 4)."""
-        return self.sampler.sample_around(base_xy_m, base_quat_wxyz, quat_order="wxyz")
+        heights = self.sampler.sample_around(to_host(base_xy_m), to_host(base_quat_wxyz), quat_order="wxyz")
+        return to_device(heights, base_xy_m)
 
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
-        return np.asarray(self.classifier.classify(height_maps_m), dtype=np.int64)
+        classes = np.asarray(self.classifier.classify(to_host(height_maps_m)), dtype=np.int64)
+        return to_device(classes, height_maps_m, dtype=namespace(height_maps_m).int64)
 
 
 TERRAIN_KINDS = ("flat", "level_hfield", "matrix")

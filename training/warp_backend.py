@@ -6,11 +6,13 @@ so all variants must share one structure (`VARIANT_FIELDS` are the only fields t
 The terrain is one model for every env (terrain_curriculum's `attach_union_to_spec`): Warp steps
 all worlds with one model, where the CPU backend gives each terrain family its own.
 
-What crosses between host and device each policy step (the env and its rewards are numpy on the
-host): the joint targets in (N x 12 floats), and out the state (N x 37) and the sensor readings of
-every substep (N x decimation x nsensordata), read by the same `SensorReadout` as the CPU backend.
-Resets write qpos/qvel/mocap rows of the reset envs only. On CUDA the `decimation` physics steps
-and the sensor copies of one policy step run as one captured CUDA graph.
+The StepResult stays on the device: torch tensors (float32) on `torch_device`, made from
+zero-copy torch views of Warp's arrays by the same `SensorReadout` as the CPU backend, and the env
+keeps its bookkeeping there (training/env.py). Per policy step nothing of the state crosses to the
+host; the joint targets come in as a device tensor. Resets, pushes and variants write the rows of
+their envs only, from host numpy. The fatal-overflow flags come back as 4 bools per step, read one
+step late on CUDA so that the check never waits for the device. On CUDA the `decimation` physics
+steps and the sensor copies of one policy step run as one captured CUDA graph.
 
 MuJoCo Warp has no no-slip pass: build the model with `friction_model="elliptic"`
 (solo12_description.mujoco_model.FRICTION_MODELS).
@@ -134,8 +136,18 @@ class MujocoWarpBackend:
         self.variant_of_env = np.zeros(num_envs, dtype=np.int64)
         self.set_model_variant(np.arange(num_envs), np.zeros(num_envs, dtype=np.int64))
         self._graph = None
+        self.torch_device = str(self._qpos.device)
         kinds = mjw.OverflowType  # solver iteration limits are not fatal; lost contacts are
-        self._fatal_overflow = int(kinds.NEFC | kinds.BROADPHASE | kinds.NARROWPHASE | kinds.HFIELD)
+        self._fatal_bits = [int(k) for k in (kinds.NEFC, kinds.BROADPHASE, kinds.NARROWPHASE, kinds.HFIELD)]
+        self._fatal_bits_t = torch.tensor(
+            self._fatal_bits, dtype=self._overflow.dtype, device=self._qpos.device
+        )
+        # On CUDA each step's flags go to pinned host memory without waiting; the next step reads them.
+        self._overflow_seen = torch.zeros(len(self._fatal_bits), dtype=torch.bool)
+        self._overflow_event = None
+        if self._torch_stream is not None:
+            self._overflow_seen = self._overflow_seen.pin_memory()
+            self._overflow_event = torch.cuda.Event()
 
     def _on_stream(self) -> contextlib.AbstractContextManager:
         stack = contextlib.ExitStack()
@@ -149,6 +161,8 @@ class MujocoWarpBackend:
         return torch.as_tensor(np.asarray(env_ids, dtype=np.int64), device=self._qpos.device)
 
     def _rows(self, values: np.ndarray) -> torch.Tensor:
+        if isinstance(values, torch.Tensor):
+            return values.to(self._qpos.device, self._qpos.dtype)
         return torch.as_tensor(np.asarray(values), dtype=self._qpos.dtype).to(self._qpos.device)
 
     def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
@@ -187,8 +201,11 @@ class MujocoWarpBackend:
             self._mjw.step(self.model, self.data)
             wp.copy(self._sensor_substeps, self.data.sensordata, dest_offset=k * n, src_offset=0, count=n)
 
-    def step(self, joint_targets_rad: np.ndarray) -> StepResult:
+    def step(self, joint_targets_rad: torch.Tensor) -> StepResult:
+        """One policy step from (N, 12) joint targets (a device tensor; numpy is copied in)."""
         wp = self._wp
+        if self._torch_stream is not None:
+            self._check_overflow()  # of the last step
         with self._on_stream():
             self._ctrl[:] = self._rows(joint_targets_rad)
             if self._graph is not None:
@@ -199,19 +216,31 @@ class MujocoWarpBackend:
                     with wp.ScopedCapture() as capture:
                         self._substeps()
                     self._graph = capture.graph
-            flags = torch.unique(self._overflow & self._fatal_overflow).cpu().tolist()
-            qpos = self._qpos.double().cpu().numpy()
-            qvel = self._qvel.double().cpu().numpy()
-            sensors = self._sensors.permute(1, 0, 2).double().cpu().numpy()
+            seen = ((self._overflow[:, None] & self._fatal_bits_t) != 0).any(dim=0)
+            self._overflow_seen.copy_(seen, non_blocking=self._torch_stream is not None)
+            if self._overflow_event is not None:
+                self._overflow_event.record(self._torch_stream)
+            # Copies of the state (the views change with the next step, a reset or a push); the
+            # sensor view is only gathered from.
+            result = self.readout.result(
+                self._qpos.clone(), self._qvel.clone(), self._sensors.permute(1, 0, 2)
+            )
+        if self._torch_stream is None:
+            self._check_overflow()  # Warp's CPU device: the flags are there already
+        return result
+
+    def _check_overflow(self) -> None:
+        """Raise for the fatal overflow flags of the last step (on CUDA: waits for their copy)."""
+        if self._overflow_event is not None:
+            self._overflow_event.synchronize()  # no-op before the first record
         overflow = 0
-        for flag in flags:
-            overflow |= int(flag)
+        for bit, seen in zip(self._fatal_bits, self._overflow_seen.tolist(), strict=True):
+            overflow |= bit if seen else 0
         if overflow:
             raise RuntimeError(
                 f"MuJoCo Warp contact or constraint buffers overflowed (OverflowType {overflow}): "
                 "raise nconmax/njmax (training.warp_backend DEFAULT_NCONMAX, DEFAULT_NJMAX)"
             )
-        return self.readout.result(qpos, qvel, sensors)
 
     def close(self) -> None:
         self._graph = None
