@@ -26,7 +26,7 @@ from solo12_description import mujoco_model
 from solo12_terrain_classifier import engines
 from solo12_terrain_classifier.heightfield import HeightField
 
-from training.backend import MujocoRolloutBackend, add_contact_sensors, disable_self_collisions
+from training.backend import MujocoRolloutBackend, add_contact_sensors, disable_self_collisions, host_copy
 from training.randomisation import RandomisationConfig, make_model_variants
 from training.warp_backend import MujocoWarpBackend, check_variants
 
@@ -82,7 +82,7 @@ def rollouts(request):
     for step in range(STAND_STEPS + WALK_STEPS):
         targets = _trot_targets(step)
         results["cpu"].append(cpu.step(targets))
-        results["warp"].append(warp.step(targets))
+        results["warp"].append(host_copy(warp.step(targets)))  # float32 device tensors -> numpy
     cpu.close()
     warp.close()
     return request.param, results, float(sum(model.body_mass) * 9.81)
@@ -150,8 +150,10 @@ def test_the_terrain_env_steps_on_one_model_with_every_familys_boxes():
         obs, reward, done, _ = env.step(torch.zeros(8, 12))
     assert torch.isfinite(obs["policy"]).all() and torch.isfinite(reward).all()
     # Robots stand on their tiles: the base above the ground under it.
-    ground = env.terrain.height_at(env.last_step.qpos[:, :2])
-    assert np.all(env.last_step.qpos[:, 2] - ground > 0.1)
+    assert isinstance(env.last_step.qpos, torch.Tensor) and env.device == "cpu"  # bookkeeping in torch
+    qpos = host_copy(env.last_step).qpos
+    ground = env.terrain.height_at(qpos[:, :2])
+    assert np.all(qpos[:, 2] - ground > 0.1)
     env.close()
     cpu_env.close()
 
