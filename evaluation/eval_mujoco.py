@@ -19,8 +19,10 @@ import numpy as np
 import torch
 from solo12_policy.bundle import PolicyBundle, load_bundle
 
+from training.backend import host_copy
 from training.commands import CommandRanges
 from training.env import PHYSICS_BACKENDS, Solo12Env
+from training.host_device import to_host
 from training.randomisation import RandomisationConfig
 from training.tasks import EnvConfig, get_task
 
@@ -85,15 +87,16 @@ def evaluate(
     yaw_err_sum = np.zeros(episodes)
     counted = np.zeros(episodes)
     since_change = np.zeros(episodes, dtype=np.int64)
-    last_cmd = env.commands.commands.copy()
-    obs = env.get_observations()["policy"].numpy()
+    # With --backend warp the env's arrays are tensors on the physics device: read host copies.
+    last_cmd = np.array(to_host(env.commands.commands))
+    obs = to_host(env.get_observations()["policy"])
     for _ in range(steps):
         action = bundle.act(obs)
-        cmd = env.commands.commands.copy()  # the command this step is judged against
+        cmd = np.array(to_host(env.commands.commands))  # the command this step is judged against
         obs_td, _, dones, extras = env.step(torch.from_numpy(action))
-        res = env.last_step
-        done = dones.numpy().astype(bool)
-        terminated = done & ~extras["time_outs"].numpy().astype(bool)
+        res = host_copy(env.last_step)
+        done = to_host(dones).astype(bool)
+        terminated = done & ~to_host(extras["time_outs"]).astype(bool)
         running = ~fallen & ~done
         since_change = np.where(np.any(cmd != last_cmd, axis=1), 0, since_change + 1)
         last_cmd = cmd
@@ -104,7 +107,7 @@ def evaluate(
         yaw_err_sum += np.where(judge, yaw_err, 0.0)
         counted += judge
         fallen |= terminated
-        obs = obs_td["policy"].numpy()
+        obs = to_host(obs_td["policy"])
     env.close()
     n = np.maximum(counted.sum(), 1.0)
     return {
