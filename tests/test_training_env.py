@@ -146,3 +146,11 @@ def test_standing_feet_carry_the_weight_and_never_stumble():
     np.testing.assert_allclose(-force[:, :, 2].sum(axis=1), weight, rtol=0.05)
     assert np.abs(force[:, :, :2]).max() < 0.5 * np.abs(force[:, :, 2]).max()
     env.close()
+
+
+def test_a_flat_env_restores_its_own_state():
+    # A flat run's checkpoint resumes (its curriculum state is every env on tile (0, 0)).
+    env = small_env()
+    state = env.state_dict()
+    assert env.load_state_dict(state) == 0  # no env moved; before the fix: AttributeError (no cols)
+    env.close()

@@ -354,10 +354,11 @@ class TerrainCurriculum:
                 f"curriculum state for {levels.size} envs; this run has {self.levels.size}"
                 " (--envs must agree)"
             )
-        rows, columns = self.terrain.rows, self.terrain.cols
-        outside = (levels < 0) | (levels >= rows) | (cols < 0) | (cols >= columns)
-        if self.enabled and np.any(outside):
-            raise ValueError(f"curriculum state has tiles outside the {rows} x {columns} matrix")
+        if self.enabled:  # flat ground has no matrix (and no `cols`): every env on tile (0, 0)
+            rows, columns = self.terrain.rows, self.terrain.cols
+            outside = (levels < 0) | (levels >= rows) | (cols < 0) | (cols >= columns)
+            if np.any(outside):
+                raise ValueError(f"curriculum state has tiles outside the {rows} x {columns} matrix")
         self.levels[:] = levels
         self.cols[:] = cols
 
