@@ -229,3 +229,15 @@ def test_shared_specs_keep_numpy_for_numpy_and_torch_for_torch():
     assert isinstance(t_target, torch.Tensor) and t_target.dtype == torch.float32
     np.testing.assert_allclose(t_target.numpy(), q_target, atol=1e-6)
     np.testing.assert_array_equal(q_target, np.tile(C.NOMINAL_JOINT_POS + C.ACTION_SCALE_RAD * 0.5, (2, 1)))
+
+
+def test_a_checkpoint_keeps_the_device_noise_generator():
+    cfg = dataclasses.replace(_config(adaptive=False), num_envs=4, obs_noise=True)
+    env = Solo12Env(cfg)
+    saved = env.state_dict()
+    env.step(torch.zeros(4, 12))  # its observation noise advances the generator
+    env.load_state_dict(saved)  # the saved generator, then the restart's observation draws from it
+    replay = torch.Generator().set_state(saved["noise_rng"])
+    torch.rand((4, obs_spec.obs_size(cfg.obs_terms)), generator=replay)
+    assert torch.equal(env._noise_rng.get_state(), replay.get_state())
+    env.close()

@@ -41,7 +41,7 @@ from training.backend import (
     disable_self_collisions,
 )
 from training.commands import CommandSampler, corridor_heading_target
-from training.host_device import from_host, full, ids_on, put_rows, to_host, to_torch, zeros
+from training.host_device import StagedUpload, from_host, full, ids_on, put_rows, to_host, to_torch, zeros
 from training.kinematics import quat_wxyz_to_rpy, rotate_world_to_base
 from training.randomisation import PushSchedule, make_model_variants
 from training.reward_terms import RewardState
@@ -115,6 +115,8 @@ class Solo12Env(VecEnv):
         self.last_foot_contact = zeros((n, 4), dev, bool)
         self.feet_air_time_s = zeros((n, 4), dev)
         self.class_ids = full((n,), CLASS_ID["flat"], dev, int)
+        if dev is not None:
+            self._upload_timed_out = StagedUpload((n,), torch.bool, dev)
         # Observation noise: the host Generator for numpy, a generator of the device for tensors.
         self._noise_rng = self.rng if dev is None else torch.Generator(device=dev).manual_seed(cfg.seed)
         # Trench/bridge envs walk along the corridor they face (commands.py); NaN: free commands.
@@ -179,7 +181,7 @@ class Solo12Env(VecEnv):
         # counters are the host's: only their verdict goes to the device.
         timed_out = self._episode_step >= self.max_episode_length
         if self.array_device is not None:
-            timed_out = torch.from_numpy(timed_out).to(self.array_device)
+            timed_out = self._upload_timed_out(timed_out)
         time_out = timed_out | self.terrain.off_field(res.qpos[:, :2])
         done = terminated | time_out
 
@@ -273,8 +275,11 @@ class Solo12Env(VecEnv):
         return float(values.mean()) if self.array_device is None else xp.mean(values)
 
     def state_dict(self) -> dict:
-        """What a checkpoint needs besides PPO's: the curriculum's tiles and the env's RNG."""
-        return {"curriculum": self.curriculum.state_dict(), "rng": self.rng.bit_generator.state}
+        """What a checkpoint needs besides PPO's: the curriculum's tiles and the env's RNGs."""
+        state = {"curriculum": self.curriculum.state_dict(), "rng": self.rng.bit_generator.state}
+        if self.array_device is not None:
+            state["noise_rng"] = self._noise_rng.get_state()  # the device's observation noise
+        return state
 
     def load_state_dict(self, state: dict) -> int:
         """Restore state_dict() (of a checkpoint) and start every env's episode on its tile; returns
@@ -282,6 +287,8 @@ class Solo12Env(VecEnv):
         resume)."""
         self.curriculum.load_state_dict(state["curriculum"])
         self.rng.bit_generator.state = state["rng"]
+        if self.array_device is not None and "noise_rng" in state:  # a checkpoint of a device run
+            self._noise_rng.set_state(state["noise_rng"].cpu())
         moved = self.curriculum.rebalance()
         self._start_all_episodes()
         return moved

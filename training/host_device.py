@@ -75,3 +75,23 @@ def from_host(values: np.ndarray, device: str | None):
         return values
     tensor = torch.as_tensor(np.asarray(values))
     return tensor.to(device=device, dtype=torch.float32 if tensor.is_floating_point() else tensor.dtype)
+
+
+class StagedUpload:
+    """A small host array sent to the device every step without waiting for the device: from a
+    pinned buffer with a non-blocking copy on CUDA (a copy from pageable memory would first wait
+    for all the work queued before it, the step's physics included); a plain copy elsewhere.
+
+    The buffer is rewritten on the next call: the env reads the device once per step after the
+    copy was queued, so the copy is done by then."""
+
+    def __init__(self, shape: tuple[int, ...], dtype: torch.dtype, device: str) -> None:
+        self.cuda = str(device).startswith("cuda")
+        self.buffer = torch.empty(shape, dtype=dtype, pin_memory=self.cuda)
+        self.device = device
+
+    def __call__(self, values: np.ndarray) -> torch.Tensor:
+        self.buffer.numpy()[...] = values
+        if self.cuda:
+            return self.buffer.to(self.device, non_blocking=True)
+        return self.buffer.clone()

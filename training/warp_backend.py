@@ -150,9 +150,15 @@ class MujocoWarpBackend:
             self._overflow_event = torch.cuda.Event()
 
     def _on_stream(self) -> contextlib.AbstractContextManager:
+        """Warp's device and, on CUDA, the backend's stream, ordered both ways with the caller's
+        current stream: the env's tensors (targets, on its stream) are written before the backend
+        reads them, and the env reads the state only after the backend's work on it."""
         stack = contextlib.ExitStack()
         stack.enter_context(self._wp.ScopedDevice(self.device))
         if self._torch_stream is not None:
+            caller = torch.cuda.current_stream(self._torch_stream.device)
+            self._torch_stream.wait_stream(caller)
+            stack.callback(caller.wait_stream, self._torch_stream)  # runs last, back on the caller's
             stack.enter_context(torch.cuda.stream(self._torch_stream))
             stack.enter_context(self._wp.ScopedStream(self._wp.stream_from_torch(self._torch_stream)))
         return stack
@@ -220,11 +226,9 @@ class MujocoWarpBackend:
             self._overflow_seen.copy_(seen, non_blocking=self._torch_stream is not None)
             if self._overflow_event is not None:
                 self._overflow_event.record(self._torch_stream)
-            # Copies of the state (the views change with the next step, a reset or a push); the
-            # sensor view is only gathered from.
-            result = self.readout.result(
-                self._qpos.clone(), self._qvel.clone(), self._sensors.permute(1, 0, 2)
-            )
+        # On the caller's stream (its tensors are made and freed there): copies of the state (the
+        # views change with the next step, a reset or a push); the sensor view is only gathered from.
+        result = self.readout.result(self._qpos.clone(), self._qvel.clone(), self._sensors.permute(1, 0, 2))
         if self._torch_stream is None:
             self._check_overflow()  # Warp's CPU device: the flags are there already
         return result
