@@ -14,8 +14,10 @@ so rsl_rl keeps its storage there. The host keeps, in numpy: the episode counter
 without asking the device which envs time out, resample commands or get pushed), the RNG and the
 draws of resets, commands, pushes and class noise (their rows go to the device, training/
 host_device.py), the terrain curriculum, and what the numpy-only terrain matrix needs
-(terrain_curriculum.MatrixTerrain). Per step the device sends back one (2, N) bool array: which
-envs are done and which of them fell.
+(terrain_curriculum.MatrixTerrain). Per step on the flat task the host sends the time-out flags
+(N bools, without waiting) and reads back which envs are done and which of them fell ((2, N)
+bools, the one wait for the step's physics and bookkeeping) and whether the observations are
+finite (1 bool, obs_spec's check); resets send the rows of their envs.
 """
 
 import contextlib
@@ -232,7 +234,11 @@ class Solo12Env(VecEnv):
             radius = np.linalg.norm(base_xy - self.curriculum.tile_centres(all_ids), axis=1)
             self.episodes.observe(radius, on_own_ground, own_label, to_host(xp.any(res.foot_stumble, axis=1)))
 
-        log = {f"Episode_Reward/{k}": self._mean(v) for k, v in per_term.items()}
+        if self.array_device is None:
+            log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
+        else:  # on the device one reduction for all the terms, not a kernel each
+            means = xp.mean(xp.stack(list(per_term.values()), axis=1), axis=0)
+            log = {f"Episode_Reward/{k}": means[i] for i, k in enumerate(per_term)}
         log["Metrics/terminated_frac"] = self._mean(xp.astype(terminated, float_dtype(xp, a)))
         log["Metrics/lin_vel_err_mps"] = self._mean(
             xp.abs(self.commands.commands[:, :2] - res.base_lin_vel_local_mps[:, :2])
