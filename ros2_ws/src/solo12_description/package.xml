@@ -15,9 +15,11 @@
   <exec_depend>example-robot-data</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- pip: mujoco, pybullet (no apt packages on Ubuntu 24.04; requirements.txt pins them) -->
+  <!-- pip: mujoco, pybullet, array-api-compat (no apt packages on Ubuntu 24.04; requirements.txt
+       pins them). array-api-compat: solo12_description.arrays, one formula for numpy and torch -->
   <exec_depend>python3-mujoco</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>
+  <exec_depend>python3-array-api-compat</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
