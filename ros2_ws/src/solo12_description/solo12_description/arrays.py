@@ -2,21 +2,33 @@
 
 The robot's shared formulas (orientation, observation, action targets) and the training env's
 bookkeeping are written once against the Python array API (array_api_compat). numpy inputs, and
-lists or scalars, get array_api_compat's numpy namespace, whose functions are numpy's own: they
-keep float64 and give numpy's results bit for bit, so the ROS nodes see no change. torch tensors
-get torch on their own device in their own float dtype (float32 for MuJoCo Warp's physics), so
-the training env can keep its per-step arithmetic on the GPU.
+lists or scalars, get array_api_compat's numpy namespace (with numpy's own clip), whose functions
+are numpy's: they keep float64 and give numpy's results bit for bit, so the ROS nodes see no
+change. torch tensors get torch on their own device in their own float dtype (float32 for MuJoCo
+Warp's physics), so the training env can keep its per-step arithmetic on the GPU.
 
 torch is never imported here: a tensor can only come from a process that imported it.
 """
 
 from __future__ import annotations
 
+import types
 from typing import Any
 
 import array_api_compat
 import numpy as np
-from array_api_compat import numpy as numpy_namespace
+from array_api_compat import numpy as _compat_numpy
+
+
+def _make_numpy_namespace() -> types.SimpleNamespace:
+    """array_api_compat's numpy namespace, but for clip numpy's own: the compat clip casts its
+    bounds in Python on every call, which tripled the policy node's observation build (~100 us of
+    ~200 at batch 1, measured); numpy inputs are float64 here, where the two give the same values."""
+    names = {name: getattr(_compat_numpy, name) for name in dir(_compat_numpy) if not name.startswith("__")}
+    return types.SimpleNamespace(**{**names, "clip": np.clip})
+
+
+numpy_namespace = _make_numpy_namespace()
 
 
 def namespace(*arrays: Any) -> Any:
