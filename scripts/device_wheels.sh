@@ -24,7 +24,7 @@ platforms=(--platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --p
   -d "$out/wheels" \
   warp-lang==1.20.1 mujoco-warp==4.0.0 mujoco==4.0.1 mujoco-core==4.0.1 \
   rsl-rl-lib==5.5.1 tensordict==0.15.7 pyvers==0.2.3 glfw==2.11.1 pyopengl==4.0.0 zipp==4.1.2 \
-  GitPython==3.2.1 gitdb==4.0.12 smmap==5.0.3
+  GitPython==3.2.1 gitdb==4.0.12 smmap==5.0.3 array-api-compat==1.16.0
 "$PIP" download -q --no-deps --only-binary=:all: -d "$out/erd" example-robot-data==6.0.0
 # Only SOLO12's files (and the dist-info solo12_description.urdf_source locates them by).
 (cd "$out/erd" && unzip -q example_robot_data-*.whl \

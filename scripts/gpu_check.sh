@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU training path's figures, for a machine with an NVIDIA GPU (issue 16), in < 10 minutes:
-#   1. bench-train on MuJoCo Warp + PPO on the GPU at 1024, 4096 and 16384 envs, and the CPU
-#      path's default bench-train on the same machine;
+#   1. bench-train on MuJoCo Warp + PPO on the GPU at 1024, 4096 and 16384 envs, the adaptive
+#      task at 4096, and the CPU path's default bench-train on the same machine;
 #   2. the flat task trained from scratch on the GPU (4096 envs, capped at 5 minutes), then
 #      eval-mujoco on its bundle;
 #   3. bench-host and bench-loop: the 100 Hz loop on a machine without this VM's host stalls.
@@ -71,6 +71,10 @@ for envs in 1024 4096 16384; do
   summary+=("train_steps_per_s_$envs=$(last_value "bench_$envs.log" train_steps_per_s)")
 done
 
+# The paper's task (height map, terrain matrix, adaptive rewards) on the GPU at 4096 envs.
+timed bench_warp_adaptive_4096 bench_adaptive_4096.log "$PY" -m training.bench_train \
+  --backend warp --device cuda --task adaptive --envs 4096 --steps 50 --iterations 1
+summary+=("adaptive_collect_steps_per_s_4096=$(last_value bench_adaptive_4096.log collect_steps_per_s)")
 # The CPU path's default run on the same machine (its 16 cores: 8 rollout threads).
 timed bench_cpu bench_cpu.log "$PY" -m training.bench_train --threads 8
 summary+=("cpu_collect_steps_per_s=$(last_value bench_cpu.log collect_steps_per_s)")
