@@ -27,7 +27,6 @@ from solo12_terrain_classifier.classifier import make_classifier
 from solo12_terrain_classifier.heightmap import HeightMapSampler
 from solo12_terrain_classifier.solids import add_boxes_to_mjspec
 
-from training.host_device import to_device, to_host
 from training.terrain_kits import TerrainKits
 
 NARROW_TYPES = ("trench", "bridge")
@@ -113,10 +112,11 @@ class LevelHeightfieldTerrain(FlatTerrain):
 class MatrixTerrain:
     """The shared generator's terrain matrix: MuJoCo heightfield and box kits, sampler, classifier.
 
-    The heightfield lookups, the height-map sampler and the classifier are numpy: given device
-    tensors (the env on MuJoCo Warp) they copy exactly their inputs to the host (base and foot
-    x y, base quaternions, height maps) and their results back. That is the host copy per step
-    of the terrain tasks; off_field stays on the device.
+    Its lookups answer in kind: numpy in, the numpy code (float64 lookups, the shared sampler and
+    rule classifier) as on the CPU path and in the ROS nodes; torch tensors in (the env on MuJoCo
+    Warp), torch on their device, from device copies of the heightfield, its labels, the sampler's
+    coefficient table and the classifier's feature matrix, made once per device. Nothing of a
+    lookup crosses to the host.
     """
 
     is_flat = False
@@ -130,6 +130,7 @@ class MatrixTerrain:
         self.sampler = HeightMapSampler(self.field)
         self.classifier = make_classifier("rule")
         self.kits = TerrainKits(self.matrix.tile_types, self.matrix.tile_boxes)
+        self._device_grids: dict = {}  # device -> (heights float32, labels int64) tensors
         # Model families: "kits" for every tile, plus one per type whose boxes are each tile's
         # own (discrete obstacles): its tiles' boxes as static geoms, in the models of its envs only.
         column_types = self.matrix.tile_types[0]
@@ -175,13 +176,55 @@ class MatrixTerrain:
         return self.kits.positions_for(levels, cols)
 
     def height_at(self, xy_m: np.ndarray) -> np.ndarray:
-        xy = to_host(xy_m)
-        return to_device(np.asarray(self.field.height_at(xy[:, 0], xy[:, 1]), dtype=np.float64), xy_m)
+        """Bilinear ground height at points (N, 2): numpy float64 (HeightField.height_at), or for a
+        tensor a tensor of its dtype on its device."""
+        if isinstance(xy_m, np.ndarray):
+            return np.asarray(self.field.height_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.float64)
+        return self._height_at_tensor(xy_m)
 
     def label_at(self, xy_m: np.ndarray) -> np.ndarray:
-        """The generator's class id of the ground at each point (nearest vertex)."""
-        xy = to_host(xy_m)
-        return np.asarray(self.field.label_at(xy[:, 0], xy[:, 1]), dtype=np.int64)
+        """The generator's class id of the ground at each point (nearest vertex), int64."""
+        if isinstance(xy_m, np.ndarray):
+            return np.asarray(self.field.label_at(xy_m[:, 0], xy_m[:, 1]), dtype=np.int64)
+        fx, fy = self._indices_tensor(xy_m)
+        nx, ny = self.field.shape
+        _, labels = self._grids_on(xy_m)
+        # round() is round-half-even, as numpy's rint; the same float64 indices, the same ids.
+        return labels[fx.round().clamp(0, nx - 1).long(), fy.round().clamp(0, ny - 1).long()]
+
+    # HeightField's lookups in torch: its float64 index arithmetic and bilinear formula (heightfield
+    # .bilinear) on the device, so the heights are numpy's rounded to the tensor's dtype. A second
+    # body because HeightField is the ROS side's numpy type (no device state, numpy indexing).
+    def _indices_tensor(self, xy_m):
+        xy = xy_m.double()
+        x0, y0 = self.field.origin_xy_m
+        cell = self.field.cell_size_m
+        return (xy[:, 0] - x0) / cell, (xy[:, 1] - y0) / cell
+
+    def _height_at_tensor(self, xy_m):
+        heights, _ = self._grids_on(xy_m)
+        nx, ny = self.field.shape
+        fx, fy = self._indices_tensor(xy_m)
+        fx, fy = fx.clamp(0.0, nx - 1.0), fy.clamp(0.0, ny - 1.0)
+        ix, iy = fx.long().clamp(max=nx - 2), fy.long().clamp(max=ny - 2)
+        tx, ty = fx - ix, fy - iy
+        h00, h10 = heights[ix, iy], heights[ix + 1, iy]
+        h01, h11 = heights[ix, iy + 1], heights[ix + 1, iy + 1]
+        low = h00 + (h01 - h00) * ty
+        high = h10 + (h11 - h10) * ty
+        return (low + (high - low) * tx).to(xy_m.dtype)
+
+    def _grids_on(self, like):
+        """The heightfield (float32) and its labels (int64) as tensors on like's device (made once)."""
+        grids = self._device_grids.get(like.device)
+        if grids is None:
+            xp = namespace(like)
+            grids = (
+                xp.asarray(np.array(self.field.heights_m), dtype=xp.float32, device=like.device),
+                xp.asarray(self.field.labels.astype(np.int64), dtype=xp.int64, device=like.device),
+            )
+            self._device_grids[like.device] = grids
+        return grids
 
     def off_field(self, xy_m: np.ndarray) -> np.ndarray:
         """Bases within OFF_FIELD_MARGIN_M of the heightfield's edge (past it there is no ground)."""
@@ -191,13 +234,14 @@ class MatrixTerrain:
         return (x < x0 + m) | (x > x1 - m) | (y < y0 + m) | (y > y1 - m)
 
     def sample_height_map(self, base_xy_m: np.ndarray, base_quat_wxyz: np.ndarray) -> np.ndarray:
-        """Heights around bases (N, 2) with MuJoCo (w x y z) orientations (N, 4)."""
-        heights = self.sampler.sample_around(to_host(base_xy_m), to_host(base_quat_wxyz), quat_order="wxyz")
-        return to_device(heights, base_xy_m)
+        """(N, 693) float32 heights around bases (N, 2) with MuJoCo (w x y z) orientations (N, 4),
+        numpy or on the device of the tensors (HeightMapSampler)."""
+        return self.sampler.sample_around(base_xy_m, base_quat_wxyz, quat_order="wxyz")
 
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
-        classes = np.asarray(self.classifier.classify(to_host(height_maps_m)), dtype=np.int64)
-        return to_device(classes, height_maps_m, dtype=namespace(height_maps_m).int64)
+        """(N,) int64 class ids of height maps (the rule classifier), numpy or on their device."""
+        classes = self.classifier.classify(height_maps_m)
+        return np.asarray(classes, dtype=np.int64) if isinstance(height_maps_m, np.ndarray) else classes
 
 
 TERRAIN_KINDS = ("flat", "level_hfield", "matrix")

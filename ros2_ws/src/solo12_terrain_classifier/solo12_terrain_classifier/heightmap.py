@@ -12,11 +12,23 @@ The training env calls this for thousands of envs every step and the node for
 one robot at 50 Hz, so all that does not depend on the pose is computed once
 per field in HeightMapSampler: grid offsets in cells, and per cell the four
 bilinear coefficients packed into 16 bytes, so a point costs one gather.
+
+Given torch tensors (the training env on MuJoCo Warp) the sampler computes on
+their device, from a device copy of the same tables made once per device, with
+the same per-robot float64 and per-point float32 operations in the same order:
+on the same inputs it gives the numpy heights to rounding of cos/sin (measured
+equal, tests/test_terrain_device.py). Two bodies, because the numpy one is built
+for the host (blocks of 128 robots to stay in cache, in-place ufuncs, a complex128
+view for a one-take gather, edge clamping only for the rows near an edge) and the
+tensor one for a device (one pass over all points, a (cells, 4) row gather, the
+edge clamp on every point as an integer compare, so no step waits for the device
+to ask which rows are near an edge). torch is never imported here.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from solo12_description.arrays import is_numpy, namespace
 from solo12_description.constants import HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 from solo12_description.orientation import yaw_from_quaternion
 
@@ -55,14 +67,21 @@ class HeightMapSampler:
         coeffs[..., 3] = h[1:, 1:] - h[1:, :-1] - h[:-1, 1:] + h[:-1, :-1]
         # Viewed as one 16-byte element per cell: one take() fetches all four.
         self._coeffs = coeffs.reshape(-1, 4).view(np.complex128).ravel()
+        self._device_tables: dict = {}  # device -> (coefficients (cells, 4), offsets x, y) tensors
 
     def sample_around(self, base_xy_m: np.ndarray, base_quat: np.ndarray, quat_order: str) -> np.ndarray:
         """(N, num_points) heights around bases (N, 2) with world <- base quaternions (N, 4) stored
         in quat_order ("wxyz": MuJoCo, "xyzw": ROS); the grid turns with the base yaw only."""
+        if not isinstance(base_quat, np.ndarray) and not is_numpy(namespace(base_quat)):
+            base_quat = base_quat.double()  # the yaw in float64, as numpy computes it
         return self.sample(base_xy_m, yaw_from_quaternion(base_quat, quat_order))
 
     def sample(self, base_xy_m: np.ndarray, yaw_rad: np.ndarray) -> np.ndarray:
-        """(N, num_points) float32 terrain heights (m) around bases (N, 2) with yaws (N,)."""
+        """(N, num_points) float32 terrain heights (m) around bases (N, 2) with yaws (N,); torch
+        tensors in: a float32 tensor on their device (no finite check: it would wait for the
+        device; a non-finite base gives non-finite heights, its indices are clamped in range)."""
+        if not isinstance(base_xy_m, np.ndarray) and not is_numpy(namespace(base_xy_m)):
+            return self._sample_tensor(base_xy_m, yaw_rad)
         base = np.asarray(base_xy_m, dtype=np.float64)
         yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)
         if base.ndim != 2 or base.shape[1] != 2 or yaw.shape != (base.shape[0],):
@@ -134,6 +153,54 @@ class HeightMapSampler:
         np.multiply(c[..., 1], fx, out=tmp)
         out += tmp
         out += c[..., 0]
+
+    def _sample_tensor(self, base_xy_m, yaw_rad):
+        """sample() on the device of the tensors: the numpy body's formula and order of operations."""
+        base = base_xy_m.double()
+        yaw = yaw_rad.double().reshape(-1)
+        if base.ndim != 2 or base.shape[1] != 2 or tuple(yaw.shape) != (base.shape[0],):
+            raise ValueError(f"base_xy_m must be (N, 2) and yaw_rad (N,), got {base.shape} and {yaw.shape}")
+        coeffs, offset_x, offset_y = self._tables_on(base)
+        reach, cell = self._reach_cells, self.field.cell_size_m
+        gx = (base[:, 0] - self.field.origin_xy_m[0]) / cell
+        gy = (base[:, 1] - self.field.origin_xy_m[1]) / cell
+        gx_int, gy_int = gx.floor(), gy.floor()
+        rest_x = (gx - gx_int + reach).float()[:, None]
+        rest_y = (gy - gy_int + reach).float()[:, None]
+        cos, sin = yaw.cos().float()[:, None], yaw.sin().float()[:, None]
+        fx = cos * offset_x - sin * offset_y + rest_x
+        fy = sin * offset_x + cos * offset_y + rest_y
+        ix, iy = fx.long(), fy.long()  # truncation, as numpy's astype (fx, fy > 0 by the reach)
+        tx, ty = fx - ix.float(), fy - iy.float()  # exact in float32, as numpy's
+        ix = ix + (gx_int - reach).long()[:, None]
+        iy = iy + (gy_int - reach).long()[:, None]
+        ix, tx = self._clamp_tensor(ix, tx, self._nx)
+        iy, ty = self._clamp_tensor(iy, ty, self._ny)
+        c = coeffs[ix * (self._ny - 1) + iy]  # (N, points, 4)
+        return (c[..., 3] * tx + c[..., 2]) * ty + c[..., 1] * tx + c[..., 0]
+
+    @staticmethod
+    def _clamp_tensor(index, frac, n: int):
+        """HeightField's edge rule for integer index + fraction in [0, 1): below the grid the first
+        vertex, from the last vertex on the last cell's far side; the same values as _clamp_rows,
+        without its float64 pass, on every point (interior points are left as they are)."""
+        low, high = index < 0, index >= n - 1
+        index = index.clamp(0, n - 2)
+        frac = frac.masked_fill(low, 0.0).masked_fill(high, 1.0)
+        return index, frac
+
+    def _tables_on(self, like):
+        """The coefficient table and grid offsets as float32 tensors on like's device (made once)."""
+        tables = self._device_tables.get(like.device)
+        if tables is None:
+            xp = namespace(like)
+            coeffs = self._coeffs.view(np.float32).reshape(-1, 4)
+            tables = tuple(
+                xp.asarray(np.array(a), dtype=xp.float32, device=like.device)
+                for a in (coeffs, self._offset_x, self._offset_y)
+            )
+            self._device_tables[like.device] = tables
+        return tables
 
     @staticmethod
     def _clamp_rows(rows: np.ndarray, index: np.ndarray, frac: np.ndarray, n: int) -> None:

@@ -20,6 +20,16 @@ The other classes come from a plane fit z = a + b x + c y of those rows:
   are not a staircase (boxes, stepping stones);
 - slope: a significant plane gradient with a small residual;
 - flat: everything else.
+
+Given torch tensors (the training env on MuJoCo Warp) `classify` runs on their device: the same
+features from the same precomputed matrix (a device copy made once), thresholded by the same
+`classify_features` (written once for both, against the array namespace). `features` has a
+second body for tensors: it computes the step statistics for every map and keeps them where the
+numpy body would compute them (the numpy one picks those maps out first, a data-dependent subset
+a device would have to be asked for), and its sums over a map run in float64 (numpy's are
+float32 matmul/einsum; float64 also keeps a GPU's TF32 matmul out). A feature that sits within
+float32 rounding of a threshold can so fall on the other side of it than in numpy: measured in
+tests/test_terrain_device.py. torch is never imported here.
 """
 
 from __future__ import annotations
@@ -27,7 +37,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
+from solo12_description.arrays import is_numpy, namespace
+from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_SIZE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.classes import BRIDGE, FLAT, ROUGH, SLOPE, STAIRS, TRENCH
 from solo12_terrain_classifier.height_map_check import check_height_maps
@@ -94,9 +105,12 @@ class RuleClassifier:
         self._linear = np.stack(columns, axis=1).astype(np.float32)  # (cells, 8)
         self._center_row = HEIGHT_MAP_SHAPE[0] // 2
         self._center_col = HEIGHT_MAP_SHAPE[1] // 2
+        self._device_linear: dict = {}  # device -> self._linear as a float64 tensor
 
     def features(self, height_maps_m: np.ndarray) -> dict[str, np.ndarray]:
         """The quantities the rule thresholds, one value per map (for tuning and tests)."""
+        if not isinstance(height_maps_m, np.ndarray) and not is_numpy(namespace(height_maps_m)):
+            return self._features_tensor(height_maps_m)
         maps = check_height_maps(height_maps_m)
         t = self.thresholds
         n_maps = maps.shape[0]
@@ -134,32 +148,76 @@ class RuleClassifier:
                 features[key][uneven] = value
         return features
 
-    def _step_features(self, grid: np.ndarray) -> dict[str, np.ndarray]:
-        """Tread fraction, step edges per metre and monotony of the flight, for (M, rows, 21) windows."""
+    def _features_tensor(self, height_maps_m) -> dict:
+        """features() for torch tensors, on their device (float32 features, as numpy's). No finite
+        check (it would wait for the device): a non-finite map classifies as flat."""
         t = self.thresholds
+        n_maps = height_maps_m.shape[0]
+        if tuple(height_maps_m.shape[1:]) not in ((HEIGHT_MAP_SIZE,), HEIGHT_MAP_SHAPE):
+            raise ValueError(
+                f"height maps must have shape (N, {HEIGHT_MAP_SIZE}); got {tuple(height_maps_m.shape)}"
+            )
+        grid = height_maps_m.float().reshape(n_maps, *HEIGHT_MAP_SHAPE)
+        center = grid[:, self._center_row, self._center_col]
+        window = grid[:, self._rows, :] - center[:, None, None]  # float32, as numpy's
+        rel = window.reshape(n_maps, -1).double()
+        lin = rel @ self._linear_on(rel)  # (N, 8) float64
+        residual_energy = ((rel * rel).sum(dim=1) - (lin[:, 5:] * lin[:, 5:]).sum(dim=1)).clamp(min=0.0)
+        lin = lin.float()
+        left, right, middle = lin[:, 0], lin[:, 1], lin[:, 2]
+        residual_rms = (residual_energy / rel.shape[1]).sqrt().float()
+        features = {
+            "side_minus_middle_m": left.minimum(right) - middle,
+            "middle_minus_side_m": middle - left.maximum(right),
+            "gradient": lin[:, 3].hypot(lin[:, 4]),
+            "residual_rms_m": residual_rms,
+        }
+        trench_or_bridge = (features["side_minus_middle_m"] > t.trench_wall_m) | (
+            features["middle_minus_side_m"] > t.bridge_drop_m
+        )
+        uneven = (residual_rms > t.smooth_residual_rms_m) & ~trench_or_bridge
+        for key, value in self._step_features(window).items():
+            features[key] = value.float().where(uneven, 0.0)
+        return features
+
+    def _linear_on(self, like):
+        linear = self._device_linear.get(like.device)
+        if linear is None:
+            xp = namespace(like)
+            linear = xp.asarray(np.array(self._linear), dtype=xp.float64, device=like.device)
+            self._device_linear[like.device] = linear
+        return linear
+
+    def _step_features(self, grid: np.ndarray) -> dict[str, np.ndarray]:
+        """Tread fraction, step edges per metre and monotony of the flight, for (M, rows, 21) windows
+        (numpy or torch: one formula, numpy's own functions for numpy, the counts divided in
+        float64 as numpy's int / int is)."""
+        t = self.thresholds
+        xp = namespace(grid)
         dx = grid[:, 1:, :] - grid[:, :-1, :]  # (M, rows - 1, 21), along x
         dy = grid[:, :, 1:] - grid[:, :, :-1]  # (M, rows, 20), along y
-        abs_dx, abs_dy = np.abs(dx), np.abs(dy)
-        n_diffs = dx[0].size + dy[0].size
-        tread_fraction = (
-            np.count_nonzero(abs_dx < t.flat_step_m, axis=(1, 2))
-            + np.count_nonzero(abs_dy < t.flat_step_m, axis=(1, 2))
-        ) / n_diffs
+        abs_dx, abs_dy = xp.abs(dx), xp.abs(dy)
+        n_diffs = dx[0].size + dy[0].size if isinstance(dx, np.ndarray) else dx[0].numel() + dy[0].numel()
+
+        def count(flags):
+            return xp.astype(xp.count_nonzero(flags, axis=(1, 2)), xp.float64)
+
+        tread_fraction = (count(abs_dx < t.flat_step_m) + count(abs_dy < t.flat_step_m)) / n_diffs
         is_jump_x, is_jump_y = abs_dx > t.jump_m, abs_dy > t.jump_m
         # Edges crossed per metre along each axis, averaged over the grid lines on that axis.
-        jumps_per_m_x = np.count_nonzero(is_jump_x, axis=(1, 2)) / (dx.shape[2] * GRID_STEP_M * dx.shape[1])
-        jumps_per_m_y = np.count_nonzero(is_jump_y, axis=(1, 2)) / (dy.shape[1] * GRID_STEP_M * dy.shape[2])
+        jumps_per_m_x = count(is_jump_x) / (dx.shape[2] * GRID_STEP_M * dx.shape[1])
+        jumps_per_m_y = count(is_jump_y) / (dy.shape[1] * GRID_STEP_M * dy.shape[2])
         # A flight goes one way: along each grid line the net rise equals the total variation.
         # (Smaller differences add to the variation too, so rough ground scores low.)
-        net_x = np.abs(grid[:, -1, :] - grid[:, 0, :]).sum(axis=1)
-        net_y = np.abs(grid[:, :, -1] - grid[:, :, 0]).sum(axis=1)
-        monotony_x = net_x / np.maximum(abs_dx.sum(axis=(1, 2)), 1e-9)
-        monotony_y = net_y / np.maximum(abs_dy.sum(axis=(1, 2)), 1e-9)
+        net_x = xp.sum(xp.abs(grid[:, -1, :] - grid[:, 0, :]), axis=1)
+        net_y = xp.sum(xp.abs(grid[:, :, -1] - grid[:, :, 0]), axis=1)
+        monotony_x = net_x / xp.maximum(xp.sum(abs_dx, axis=(1, 2)), 1e-9)
+        monotony_y = net_y / xp.maximum(xp.sum(abs_dy, axis=(1, 2)), 1e-9)
         along_x = jumps_per_m_x >= jumps_per_m_y  # the flight's axis has more edges per metre
         return {
             "tread_fraction": tread_fraction,
-            "jumps_per_m": np.where(along_x, jumps_per_m_x, jumps_per_m_y),
-            "monotony": np.where(along_x, monotony_x, monotony_y),
+            "jumps_per_m": xp.where(along_x, jumps_per_m_x, jumps_per_m_y),
+            "monotony": xp.where(along_x, monotony_x, monotony_y),
         }
 
     def classify_features(self, f: dict[str, np.ndarray]) -> np.ndarray:
@@ -177,11 +235,13 @@ class RuleClassifier:
             has_jumps & (f["residual_rms_m"] > t.smooth_residual_rms_m)
         )
         slope = (f["gradient"] >= t.slope_min_gradient) & (f["residual_rms_m"] <= t.rough_residual_rms_m)
-        return np.select(
-            [trench, bridge, stairs, rough, slope],
-            [TRENCH, BRIDGE, STAIRS, ROUGH, SLOPE],
-            default=FLAT,
-        ).astype(np.int64)
+        # np.select's rule as nested where, from the last rule to the first (numpy or torch; for
+        # numpy the same ids as np.select, in half its time at batch 1 and 1024, measured).
+        xp = namespace(trench)
+        ids = xp.where(slope, SLOPE, FLAT)
+        for rule, class_id in ((rough, ROUGH), (stairs, STAIRS), (bridge, BRIDGE), (trench, TRENCH)):
+            ids = xp.where(rule, class_id, ids)
+        return xp.astype(ids, xp.int64)
 
     def classify(self, height_maps_m: np.ndarray) -> np.ndarray:
         return self.classify_features(self.features(height_maps_m))
