@@ -13,11 +13,13 @@ physics device, the same formulas (solo12_description.arrays), and `env.device` 
 so rsl_rl keeps its storage there. The host keeps, in numpy: the episode counters (so it knows
 without asking the device which envs time out, resample commands or get pushed), the RNG and the
 draws of resets, commands, pushes and class noise (their rows go to the device, training/
-host_device.py), the terrain curriculum, and what the numpy-only terrain matrix needs
-(terrain_curriculum.MatrixTerrain). Per step on the flat task the host sends the time-out flags
-(N bools, without waiting) and reads back which envs are done and which of them fell ((2, N)
-bools, the one wait for the step's physics and bookkeeping) and whether the observations are
-finite (1 bool, obs_spec's check); resets send the rows of their envs.
+host_device.py), and the terrain curriculum with its episode figures. The terrain matrix's
+lookups, height-map sampler and classifier run on the device (terrain_curriculum.MatrixTerrain).
+Per step the host sends the time-out flags (N bools, without waiting) and reads back, in one
+(rows, N) float32 read (the one wait for the step's physics and bookkeeping, `_read_step`), which
+envs are done and which of them fell, and on the terrain matrix the base x y, the planar commands,
+the classifier's ids and the stumble flags; and whether the observations are finite (1 bool,
+obs_spec's check). Resets send the rows of their envs.
 """
 
 import contextlib
@@ -224,15 +226,7 @@ class Solo12Env(VecEnv):
         if self.cfg.adaptive_rewards and raw_class_ids is not None:
             self.class_ids = self._with_class_noise(raw_class_ids)
         reward, per_term = self.rewards.compute(state, self.class_ids)
-        if self.curriculum.enabled:
-            # Host bookkeeping of the terrain episodes: base x y, labels, stumbles come to the host.
-            base_xy = to_host(res.qpos[:, :2])
-            own_class = self._own_class_of_column[self.curriculum.cols]
-            own_label = None if raw_class_ids is None else to_host(raw_class_ids) == own_class
-            on_own_ground = self.terrain.label_at(base_xy) == own_class
-            all_ids = np.arange(self.num_envs)
-            radius = np.linalg.norm(base_xy - self.curriculum.tile_centres(all_ids), axis=1)
-            self.episodes.observe(radius, on_own_ground, own_label, to_host(xp.any(res.foot_stumble, axis=1)))
+        stumbling = xp.any(res.foot_stumble, axis=1)
 
         if self.array_device is None:
             log = {f"Episode_Reward/{k}": float(v.mean()) for k, v in per_term.items()}
@@ -248,14 +242,14 @@ class Solo12Env(VecEnv):
         )
         log["Curriculum/penalty_factor"] = self.rewards.curriculum.factor(self.rewards.iteration)
         # The one read of the device per step (it waits for the step's physics and bookkeeping).
-        done_host, fell_host = (
-            to_host(xp.stack([done, terminated])) if self.array_device else (done, terminated)
-        )
-        done_ids = np.nonzero(done_host)[0]
+        host = self._read_step(done, terminated, res, raw_class_ids, stumbling)
+        done_ids = np.nonzero(host["done"])[0]
+        if self.curriculum.enabled:
+            self._observe_terrain_episodes(host)
         self.finished = None
         if len(done_ids):
             if self.curriculum.enabled:
-                log.update(self._finish_terrain_episodes(done_ids, res, fell_host[done_ids]))
+                log.update(self._finish_terrain_episodes(done_ids, host))
             self._reset_envs(done_ids)
 
         # Command resampling and pushes for envs still running.
@@ -376,14 +370,51 @@ class Solo12Env(VecEnv):
         lookahead = self.cfg.commands.corridor_lookahead_m
         put_rows(self.commands.heading_target_rad, ids, corridor_heading_target(axis, lateral, lookahead))
 
-    def _finish_terrain_episodes(self, done_ids: np.ndarray, res: StepResult, fell: np.ndarray) -> dict:
+    def _read_step(
+        self, done, terminated, res: StepResult, raw_class_ids, stumbling
+    ) -> dict[str, np.ndarray]:
+        """What the host needs of the step: done and fell flags, and on the terrain matrix the base
+        x y, the planar commands, the classifier's ids (before class noise; absent without height
+        maps) and the stumble flags, for the curriculum and the episode figures. numpy: the arrays
+        themselves; on the device one (rows, N) float32 read (class ids are small integers, exact)."""
+        values = {"done": done, "fell": terminated}
+        if self.curriculum.enabled:
+            values.update(base_x=res.qpos[:, 0], base_y=res.qpos[:, 1], stumbling=stumbling)
+            values.update(command_x=self.commands.commands[:, 0], command_y=self.commands.commands[:, 1])
+            if raw_class_ids is not None:
+                values["class_id"] = raw_class_ids
+        if self.array_device is None:
+            return values
+        xp = namespace(done)
+        rows = to_host(xp.stack([xp.astype(v, xp.float32) for v in values.values()]))
+        host = dict(zip(values, rows, strict=True))
+        for key in ("done", "fell", "stumbling"):
+            if key in host:
+                host[key] = host[key] != 0
+        if "class_id" in host:
+            host["class_id"] = host["class_id"].astype(np.int64)
+        return host
+
+    def _observe_terrain_episodes(self, host: dict[str, np.ndarray]) -> None:
+        """Host bookkeeping of the terrain episodes (numpy, (N,) vectors): radius from the tile
+        centre, ground label under the base, classifier label, stumbles."""
+        base_xy = np.stack([host["base_x"], host["base_y"]], axis=1)
+        own_class = self._own_class_of_column[self.curriculum.cols]
+        own_label = host["class_id"] == own_class if "class_id" in host else None
+        on_own_ground = self.terrain.label_at(base_xy) == own_class
+        all_ids = np.arange(self.num_envs)
+        radius = np.linalg.norm(base_xy - self.curriculum.tile_centres(all_ids), axis=1)
+        self.episodes.observe(radius, on_own_ground, own_label, host["stumbling"])
+
+    def _finish_terrain_episodes(self, done_ids: np.ndarray, host: dict[str, np.ndarray]) -> dict:
         """Curriculum verdicts on finished episodes, moves up/down, and their per-type log values."""
         cur = self.curriculum
+        fell = host["fell"][done_ids]
         # A time-out is judged by the time the episode lasted (the runner shortens first episodes
         # at random); a fall by the whole episode it cut short, as legged_gym judges every episode.
         elapsed_s = np.where(fell, self.cfg.episode_length_s, self._lived_steps[done_ids] * self.dt_s)
-        base_xy = to_host(res.qpos[ids_on(done_ids, res.qpos), :2])
-        commands = to_host(self.commands.commands[ids_on(done_ids, res.qpos)])
+        base_xy = np.stack([host["base_x"][done_ids], host["base_y"][done_ids]], axis=1)
+        commands = np.stack([host["command_x"][done_ids], host["command_y"][done_ids]], axis=1)
         moved_up, moved_down = cur.verdicts(cur.spawn_xy_m[done_ids], base_xy, commands, elapsed_s)
         types = cur.types_of(done_ids)
         log = {"Curriculum/terrain_level": cur.update(done_ids, base_xy, commands, elapsed_s)}
