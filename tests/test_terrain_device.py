@@ -4,7 +4,7 @@ MuJoCo Warp computes them on the physics device) against their numpy code, on ra
 Both get the same float32 poses (the physics' precision); numpy gets them as float64 copies, as the
 CPU env and the numpy bookkeeping do. The sampler does numpy's per-robot float64 and per-point
 float32 operations in the same order, so only cos/sin of the yaw (another libm) could differ, by
-one float64 ulp before the float32 rounding: measured equal bit for bit on the CPU (2026-12-18,
+one float64 ulp before the float32 rounding: measured equal bit for bit on the CPU (2026-12-17,
 4000 poses); bound 1e-6 m (a float32 ulp at 8 m). height_at computes numpy's float64 bilinear and
 rounds it to float32: bound one float32 rounding of heights < 2 m, 2.4e-7 m (measured 6e-8).
 label_at uses the same float64 indices and round-half-even: equal.
