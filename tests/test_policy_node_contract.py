@@ -217,9 +217,12 @@ def test_odom_far_beyond_any_course_is_rejected_and_stops_the_targets(domain_id,
         assert probe.spin_until(lambda: text in node.output(), 5.0), node.output()
         probe.spin_for(0.3)  # the last good odom is stale (> 0.1 s) by now
         count = len(robot.targets)
-        probe.spin_for(0.5)
+        # The withheld-targets warning is throttled (LOG_THROTTLE_S, 1 s) per call site: a start-up
+        # "no joint_targets published" within the last second holds this one back, so wait past it.
+        withheld = "no joint_targets published: stale input: odom"
+        assert probe.spin_until(lambda: withheld in node.output(), 3.0), node.output()
+        probe.spin_for(0.2)
         assert len(robot.targets) == count, "targets published from a rejected odom"
-        assert "no joint_targets published: stale input: odom" in node.output()
         robot.odom_x = 2.0
         assert probe.spin_until(lambda: len(robot.targets) >= count + 20, 5.0), "no recovery on good odom"
 
