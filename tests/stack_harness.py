@@ -27,6 +27,68 @@ def hold(
         session.check_alive()
 
 
+# The actuator nodes' diagnostics (1 Hz) that carry `sim_time_s`, their simulated clock.
+SIM_NODE_STATUS = "sim"
+DIAGNOSTICS_WAIT_S = 10.0  # ten periods: a loaded host can hold a node's timer back seconds
+
+
+def fresh_sim_time_s(session: StackSession, status_name: str, cmd: tuple[float, float, float]) -> float:
+    """The `sim_time_s` of the next `status_name` diagnostics to arrive, holding `cmd` meanwhile:
+    a fresh reading, at most one 50 ms spin old."""
+    history = session.require_client().watch.diagnostics_history
+    asked_s = time.monotonic()
+    while time.monotonic() - asked_s < DIAGNOSTICS_WAIT_S:
+        hold(session, cmd, 0.05)
+        for arrived_s, name, values in reversed(history):
+            if arrived_s <= asked_s:
+                break
+            if name == status_name and "sim_time_s" in values:
+                return float(values["sim_time_s"])
+    arrivals = [round(at_s - asked_s, 2) for at_s, name, _ in history if name == status_name][-5:]
+    raise AssertionError(
+        f"no '{status_name}' diagnostics with sim_time_s in {DIAGNOSTICS_WAIT_S} s "
+        f"(the last ones arrived at {arrivals} s from the request)"
+    )
+
+
+class SimulatedHold:
+    """Hold a command for a span of *simulated* time, as the actuator node's clock counts it.
+
+    Under host stalls the simulators drop the time they owe the wall clock (sim_node re-anchors,
+    the hardware adapter drops lag beyond its bound), so a wall-clock window holds less physics on
+    a loaded machine: a CI run dropped 2.7 s of 10. Distances and angles are measured over this.
+    `ticks()` yields every 50 ms spin; afterwards `sim_s` and `wall_s` say what the hold took.
+    """
+
+    def __init__(
+        self,
+        session: StackSession,
+        cmd: tuple[float, float, float],
+        sim_seconds: float,
+        status_name: str = SIM_NODE_STATUS,
+        wall_cap_factor: float = 4.0,
+    ) -> None:
+        self.session, self.cmd, self.sim_seconds, self.status_name = session, cmd, sim_seconds, status_name
+        self.wall_cap_s = wall_cap_factor * sim_seconds  # gives up if the clock crawls slower than this
+        self.sim_s = self.wall_s = 0.0
+
+    def ticks(self) -> Iterator[None]:
+        diagnostics = self.session.require_client().watch.diagnostics
+        started_sim_s = fresh_sim_time_s(self.session, self.status_name, (0.0, 0.0, 0.0))
+        started_wall_s = time.monotonic()
+        while self.sim_s < self.sim_seconds and self.wall_s < self.wall_cap_s:
+            hold(self.session, self.cmd, 0.05)
+            latest_s = diagnostics.get(self.status_name, {}).get("sim_time_s")
+            if latest_s is not None and float(latest_s) - started_sim_s >= self.sim_seconds - 1.0:
+                # Within a diagnostics period of the end: read the clock fresh.
+                self.sim_s = fresh_sim_time_s(self.session, self.status_name, self.cmd) - started_sim_s
+            self.wall_s = time.monotonic() - started_wall_s
+            yield
+        assert self.sim_s >= self.sim_seconds, (
+            f"{self.sim_s:.2f} of {self.sim_seconds:g} simulated s in {self.wall_s:.1f} wall s"
+        )
+
+
 @contextmanager
 def walking(session: StackSession) -> Iterator[StackSession]:
     """Start the session, stand up, walk (bridge `walking`) 1 s with a zero command; afterwards

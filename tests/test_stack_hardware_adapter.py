@@ -19,21 +19,18 @@ bridge and policy run 0.25 s joint-state/IMU/target timeouts, and hardware_node'
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from solo12_sim.hardware_actuator import DIAGNOSTICS_NAME, hardware_actuator
 from solo12_sim.stack_session import StackSession
 from solo12_sim.world import FALL_BASE_HEIGHT_M, FALL_TILT_RAD
-from stack_harness import SHIPPED_POLICY, hold, walking
+from stack_harness import SHIPPED_POLICY, SimulatedHold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 COMMAND_TIMEOUT_S = 0.25  # hardware_node's /joint_commands watchdog in this session (robot: 0.05)
 WALK_VX_MPS = 0.3
 WALK_S = 10.0  # simulated seconds
-WALK_WALL_CAP_S = 4 * WALK_S  # gives up if the simulated clock crawls slower than a quarter of the wall
-DIAGNOSTICS_WAIT_S = 3.0  # hardware_node publishes diagnostics at 1 Hz
 # Upright at the end, as the sim test's upright(): tilt under 0.5 rad, base above 9 cm.
 UPRIGHT_TILT_RAD = 0.5
 UPRIGHT_BASE_HEIGHT_M = 0.09
@@ -56,37 +53,14 @@ def hardware_diagnostics(session: StackSession) -> dict[str, str]:
     return session.require_client().watch.diagnostics.get(DIAGNOSTICS_NAME, {})
 
 
-def fresh_sim_time_s(session: StackSession, cmd: tuple[float, float, float]) -> float:
-    """The simulated time in the next hardware_node diagnostics to arrive, holding `cmd` meanwhile
-    (a fresh reading, so the walk's two ends are each at most one spin late)."""
-    history = session.require_client().watch.diagnostics_history
-    asked_s = time.monotonic()
-    while time.monotonic() - asked_s < DIAGNOSTICS_WAIT_S:
-        hold(session, cmd, 0.05)
-        for arrived_s, name, values in reversed(history):
-            if arrived_s <= asked_s:
-                break
-            if name == DIAGNOSTICS_NAME and "sim_time_s" in values:
-                return float(values["sim_time_s"])
-    raise AssertionError(f"no hardware_node diagnostics with sim_time_s in {DIAGNOSTICS_WAIT_S} s")
-
-
 def test_stack_walks_forward_on_hardware_node(walking_stack):
     s = walking_stack
     c = s.require_client()
-    walk = (WALK_VX_MPS, 0.0, 0.0)
     forward_m = 0.0
     lowest_m, worst_tilt_rad = math.inf, 0.0
-    started_sim_s = fresh_sim_time_s(s, (0.0, 0.0, 0.0))  # still standing: the walk starts here
+    walk = SimulatedHold(s, (WALK_VX_MPS, 0.0, 0.0), WALK_S, DIAGNOSTICS_NAME)
     last = c.base
-    walked_sim_s = 0.0
-    started_wall_s = time.monotonic()
-    # 0.3 m/s for 10 s of simulated time is 3 m.
-    while walked_sim_s < WALK_S and time.monotonic() - started_wall_s < WALK_WALL_CAP_S:
-        hold(s, walk, 0.05)
-        latest_sim_s = hardware_diagnostics(s).get("sim_time_s")
-        if latest_sim_s is not None and float(latest_sim_s) - started_sim_s >= WALK_S - 1.0:
-            walked_sim_s = fresh_sim_time_s(s, walk) - started_sim_s  # the last second: read fresh
+    for _ in walk.ticks():  # 0.3 m/s for 10 s of simulated time is 3 m
         now = c.base
         dx, dy = now.x_m - last.x_m, now.y_m - last.y_m
         # Along the heading, which may wander a little (yaw-rate tracking error), as the sim test.
@@ -95,10 +69,9 @@ def test_stack_walks_forward_on_hardware_node(walking_stack):
         worst_tilt_rad = max(worst_tilt_rad, abs(now.roll_rad), abs(now.pitch_rad))
         last = now
     diag = hardware_diagnostics(s)
-    walked_wall_s = time.monotonic() - started_wall_s
     print(
-        f"hardware_node stack: {forward_m:.2f} m forward in {walked_sim_s:.2f} simulated s "
-        f"({walked_wall_s:.2f} wall s) at {WALK_VX_MPS} m/s, "
+        f"hardware_node stack: {forward_m:.2f} m forward in {walk.sim_s:.2f} simulated s "
+        f"({walk.wall_s:.2f} wall s) at {WALK_VX_MPS} m/s, "
         f"lowest base {lowest_m:.3f} m, worst tilt {worst_tilt_rad:.3f} rad; hardware_node: "
         f"loop {diag.get('loop_hz')} Hz, sim real-time factor {diag.get('sim_real_time_factor')}, "
         f"sim dropped {diag.get('sim_dropped_s')} s in {diag.get('sim_lag_events')} stalls, "
@@ -106,7 +79,6 @@ def test_stack_walks_forward_on_hardware_node(walking_stack):
     )
     hw_log = s.supervisor["hardware_node"].output()
     bridge_log = s.supervisor["pd_bridge_node"].output()
-    assert walked_sim_s >= WALK_S, f"{walked_sim_s:.2f} simulated s in {walked_wall_s:.1f} wall s"
     # 3 m commanded; the first second is acceleration: at least 2 m (issue 6).
     assert forward_m >= 2.0, (forward_m, c.base, bridge_log[-500:])
     # No fall at any odom sample, by the simulator's definition (world.py: tilt past 1 rad or the

@@ -4,7 +4,9 @@ Each test starts its own stack on its own ROS_DOMAIN_ID (stack_session, the same
 `make demo` and `make bench-loop`), drives /cmd_vel from the test and watches odom, the bridge
 state, joint_commands (every one must be finite) and the node logs. Every node is ended by
 the session (SIGINT, then SIGKILL). No wall-clock assertions: thresholds are on distances,
-speeds, angles and states, measured over windows long enough for a loaded machine.
+speeds, angles and states, measured over windows long enough for a loaded machine; the walk and
+the turn are timed by sim_node's simulated clock (stack_harness.SimulatedHold), which skips the
+time a host stall made it drop.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from solo12_description import constants as C
 from solo12_sim.stack_session import StackSession
-from stack_harness import SHIPPED_POLICY, hold, walking
+from stack_harness import SHIPPED_POLICY, SimulatedHold, hold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -54,8 +56,7 @@ def test_walk_forward_and_stop(walking_stack):
     # which may itself wander a little (yaw-rate tracking error), so world y is no measure.
     forward_m = lateral_m = 0.0
     last = c.base
-    for _ in range(6 * 20):  # 0.4 m/s for 6 s is 2.4 m
-        hold(s, (0.4, 0.0, 0.0), 0.05)
+    for _ in SimulatedHold(s, (0.4, 0.0, 0.0), 6.0).ticks():  # 0.4 m/s for 6 simulated s is 2.4 m
         now = c.base
         dx, dy = now.x_m - last.x_m, now.y_m - last.y_m
         forward_m += dx * math.cos(now.yaw_rad) + dy * math.sin(now.yaw_rad)
@@ -75,8 +76,7 @@ def test_yaw_in_place(walking_stack):
     x0, y0, yaw0 = c.base.x_m, c.base.y_m, c.base.yaw_rad
     turned = 0.0
     last = yaw0
-    for _ in range(6 * 20):  # 0.5 rad/s for 6 s: 3 rad
-        hold(s, (0.0, 0.0, 0.5), 0.05)
+    for _ in SimulatedHold(s, (0.0, 0.0, 0.5), 6.0).ticks():  # 0.5 rad/s for 6 simulated s: 3 rad
         turned += math.remainder(c.base.yaw_rad - last, math.tau)
         last = c.base.yaw_rad
     drift_m = math.hypot(c.base.x_m - x0, c.base.y_m - y0)

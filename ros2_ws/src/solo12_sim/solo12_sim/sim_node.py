@@ -368,6 +368,7 @@ class _Stats:
         self._lock = threading.Lock()
         self._since_wall_s = time.monotonic()
         self.steps = 0
+        self.total_steps = 0  # since start, never taken: the simulated clock (it skips re-anchored lag)
         self.step_time_s = 0.0
         self.sensor_msgs = 0
         self.odom_msgs = 0
@@ -389,6 +390,7 @@ class _Stats:
     def add_steps(self, n: int, seconds: float) -> None:
         with self._lock:
             self.steps += n
+            self.total_steps += n
             self.step_time_s += seconds
 
     def take(self) -> dict[str, float | int]:
@@ -397,6 +399,7 @@ class _Stats:
             wall_s = max(1e-9, now_s - self._since_wall_s)
             result = {
                 "real_time_factor": self.steps * PHYSICS_DT_S / wall_s,
+                "sim_time_s": self.total_steps * PHYSICS_DT_S,
                 "step_time_us": 1e6 * self.step_time_s / max(1, self.steps),
                 "joint_states_hz": self.sensor_msgs / wall_s,
                 "imu_hz": self.sensor_msgs / wall_s,
