@@ -20,6 +20,7 @@ from solo12_description import constants as C
 from solo12_description import mujoco_model
 from solo12_description.arrays import constant, namespace
 
+from training.host_device import to_host
 from training.kinematics import rotate_world_to_base
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # time, qpos, qvel (no activations in this model)
@@ -60,8 +61,8 @@ def host_copy(res: StepResult) -> StepResult:
     def host(values) -> np.ndarray:
         if isinstance(values, np.ndarray):
             return values.copy()
-        values = values.detach().cpu()
-        return (values.double() if values.is_floating_point() else values).numpy()
+        array = to_host(values)  # a CPU tensor's memory: astype and copy never return a view of it
+        return array.astype(np.float64) if array.dtype.kind == "f" else array.copy()
 
     return StepResult(**{f.name: host(getattr(res, f.name)) for f in dataclasses.fields(res)})
 

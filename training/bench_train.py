@@ -23,6 +23,11 @@ from training.tasks import PPO_PAPER, get_task
 from training.train import make_runner
 
 
+def cuda_device(device) -> str | None:
+    """`device` as a string if it is a CUDA device (whose work a timer must wait for), else None."""
+    return str(device) if device is not None and str(device).startswith("cuda") else None
+
+
 class _TimedBackend:
     """Wraps the env's backend to time the physics inside env.step. On a GPU the step is only
     enqueued: the wrapper waits for it (which a training step does not, there the host enqueues
@@ -31,8 +36,7 @@ class _TimedBackend:
     def __init__(self, backend) -> None:
         self.backend = backend
         self.seconds = 0.0
-        device = getattr(backend, "torch_device", None)
-        self._cuda = device if device is not None and device.startswith("cuda") else None
+        self._cuda = cuda_device(getattr(backend, "torch_device", None))
 
     def __getattr__(self, name):
         return getattr(self.backend, name)
@@ -102,18 +106,18 @@ def main() -> None:
         obs, _, _, _ = env.step(policy.actor(obs.to(args.device)).to(env.device))
     timed.seconds = 0.0
     act_s = 0.0
-    on_gpu = str(env.device).startswith("cuda")  # the env's tensors on the GPU (--backend warp)
+    on_gpu = cuda_device(env.device)  # the env's tensors on the GPU (--backend warp)
     t0 = time.perf_counter()
     with torch.inference_mode():
         for _ in range(args.steps):
             ta = time.perf_counter()
             actions = policy.actor(obs.to(args.device), stochastic_output=True).to(env.device)
             if on_gpu:  # wait for the actor, to time it apart from the env
-                torch.cuda.synchronize(env.device)
+                torch.cuda.synchronize(on_gpu)
             act_s += time.perf_counter() - ta
             obs, _, _, _ = env.step(actions)
     if on_gpu:
-        torch.cuda.synchronize(env.device)
+        torch.cuda.synchronize(on_gpu)
     collect_s = time.perf_counter() - t0
     physics_s = timed.seconds
     collect_rate = args.steps * args.envs / collect_s

@@ -31,9 +31,14 @@ def _make_numpy_namespace() -> types.SimpleNamespace:
 numpy_namespace = _make_numpy_namespace()
 
 
+def is_tensor(array: Any) -> bool:
+    """A torch tensor (on any device): the inputs that take the device path of a shared formula."""
+    return array_api_compat.is_torch_array(array)
+
+
 def namespace(*arrays: Any) -> Any:
     """torch's array namespace if any input is a torch tensor, else numpy's (lists, scalars too)."""
-    tensors = [a for a in arrays if array_api_compat.is_torch_array(a)]
+    tensors = [a for a in arrays if is_tensor(a)]
     return array_api_compat.array_namespace(*tensors) if tensors else numpy_namespace
 
 
@@ -46,7 +51,7 @@ def float_dtype(xp: Any, like: Any = None) -> Any:
     dtype of the tensor `like` if it is a float tensor, else float32."""
     if is_numpy(xp):
         return xp.float64
-    if like is not None and array_api_compat.is_torch_array(like) and like.is_floating_point():
+    if like is not None and is_tensor(like) and like.is_floating_point():
         return like.dtype
     return xp.float32
 
@@ -57,7 +62,7 @@ def as_float(xp: Any, value: Any, like: Any = None) -> Any:
     if is_numpy(xp):
         return np.asarray(value, dtype=np.float64)
     ref = like if like is not None else value
-    device = array_api_compat.device(ref) if array_api_compat.is_torch_array(ref) else None
+    device = array_api_compat.device(ref) if is_tensor(ref) else None
     return xp.asarray(value, dtype=float_dtype(xp, ref), device=device)
 
 
@@ -69,7 +74,7 @@ def constant(value: np.ndarray, like: Any, dtype: Any = None) -> Any:
     on the device of `like`, in `dtype` (default like's): the numpy array itself for numpy, for
     torch a tensor made once per device and dtype (a host-to-device copy every step would cost a
     synchronisation on CUDA). Constants only (module or object lifetime): each one is kept."""
-    if not array_api_compat.is_torch_array(like):
+    if not is_tensor(like):
         return value
     dtype = like.dtype if dtype is None else dtype
     key = (id(value), like.device, dtype)

@@ -28,7 +28,7 @@ to ask which rows are near an edge). torch is never imported here.
 from __future__ import annotations
 
 import numpy as np
-from solo12_description.arrays import is_numpy, namespace
+from solo12_description.arrays import is_tensor, namespace
 from solo12_description.constants import HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 from solo12_description.orientation import yaw_from_quaternion
 
@@ -72,7 +72,7 @@ class HeightMapSampler:
     def sample_around(self, base_xy_m: np.ndarray, base_quat: np.ndarray, quat_order: str) -> np.ndarray:
         """(N, num_points) heights around bases (N, 2) with world <- base quaternions (N, 4) stored
         in quat_order ("wxyz": MuJoCo, "xyzw": ROS); the grid turns with the base yaw only."""
-        if not isinstance(base_quat, np.ndarray) and not is_numpy(namespace(base_quat)):
+        if is_tensor(base_quat):
             base_quat = base_quat.double()  # the yaw in float64, as numpy computes it
         return self.sample(base_xy_m, yaw_from_quaternion(base_quat, quat_order))
 
@@ -80,7 +80,7 @@ class HeightMapSampler:
         """(N, num_points) float32 terrain heights (m) around bases (N, 2) with yaws (N,); torch
         tensors in: a float32 tensor on their device (no finite check: it would wait for the
         device; a non-finite base gives non-finite heights, its indices are clamped in range)."""
-        if not isinstance(base_xy_m, np.ndarray) and not is_numpy(namespace(base_xy_m)):
+        if is_tensor(base_xy_m):
             return self._sample_tensor(base_xy_m, yaw_rad)
         base = np.asarray(base_xy_m, dtype=np.float64)
         yaw = np.asarray(yaw_rad, dtype=np.float64).reshape(-1)

@@ -37,7 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from solo12_description.arrays import is_numpy, namespace
+from solo12_description.arrays import is_tensor, namespace
 from solo12_description.constants import HEIGHT_MAP_SHAPE, HEIGHT_MAP_SIZE, HEIGHT_MAP_X_M, HEIGHT_MAP_Y_M
 
 from solo12_terrain_classifier.classes import BRIDGE, FLAT, ROUGH, SLOPE, STAIRS, TRENCH
@@ -109,7 +109,7 @@ class RuleClassifier:
 
     def features(self, height_maps_m: np.ndarray) -> dict[str, np.ndarray]:
         """The quantities the rule thresholds, one value per map (for tuning and tests)."""
-        if not isinstance(height_maps_m, np.ndarray) and not is_numpy(namespace(height_maps_m)):
+        if is_tensor(height_maps_m):
             return self._features_tensor(height_maps_m)
         maps = check_height_maps(height_maps_m)
         t = self.thresholds
@@ -197,7 +197,7 @@ class RuleClassifier:
         dx = grid[:, 1:, :] - grid[:, :-1, :]  # (M, rows - 1, 21), along x
         dy = grid[:, :, 1:] - grid[:, :, :-1]  # (M, rows, 20), along y
         abs_dx, abs_dy = xp.abs(dx), xp.abs(dy)
-        n_diffs = dx[0].size + dy[0].size if isinstance(dx, np.ndarray) else dx[0].numel() + dy[0].numel()
+        n_diffs = dx[0].numel() + dy[0].numel() if is_tensor(dx) else dx[0].size + dy[0].size
 
         def count(flags):
             return xp.astype(xp.count_nonzero(flags, axis=(1, 2)), xp.float64)
