@@ -6,6 +6,7 @@ shares of finished episodes that moved up, moved down, fell, and on trench/bridg
 and passed a corridor, plus the classifier's label rate, each averaged over windows of
 --window iterations. Several run directories (the legs of a resumed run) read as one run. Use it
 to decide whether a recipe works before spending hours on it.
+Windows are counted back from the last iteration, so the last one is full (the first may be short).
 Last line: `iterations=... <type>_level=... trench_entered=... bridge_entered=...` of the last window.
 """
 
@@ -58,11 +59,20 @@ def read_runs(run_dirs: list[Path]) -> dict[str, dict[str, tuple[np.ndarray, np.
     return out
 
 
+def windows(window: int, first: int, last: int) -> list[tuple[int, int]]:
+    """[start, end) iteration windows over first..last, counted back from the last iteration, so the
+    last window (the summary's) is a full one; the first may be shorter. A window counted from the
+    first iteration could end with a few iterations and no finished bridge episode in them (nan)."""
+    count = -(-(last - first + 1) // window)
+    ends = [last + 1 - window * (count - 1 - i) for i in range(count)]
+    return [(max(first, end - window), end) for end in ends]
+
+
 def window_means(series: tuple[np.ndarray, np.ndarray], window: int, first: int, last: int) -> list[float]:
     steps, values = series
     means = []
-    for start in range(first, last + 1, window):
-        inside = (steps >= start) & (steps < start + window)
+    for start, end in windows(window, first, last):
+        inside = (steps >= start) & (steps < end)
         means.append(float(values[inside].mean()) if inside.any() else float("nan"))
     return means
 
@@ -80,7 +90,7 @@ def main() -> None:
     all_steps = [steps for per_type in scalars.values() for steps, _ in per_type.values()]
     first = int(min(steps.min() for steps in all_steps))
     last = int(max(steps.max() for steps in all_steps))
-    starts = list(range(first, last + 1, args.window))
+    starts = [start for start, _ in windows(args.window, first, last)]
     runs = " ".join(str(r) for r in args.run_dirs)
     print(f"run={runs} iterations={first}..{last} window={args.window}")
     print(f"{'type':<18} {'key':<11} " + " ".join(f"{s:>6d}" for s in starts))
