@@ -269,8 +269,8 @@ def test_a_checkpoint_keeps_the_device_noise_generator():
 #   differs has another reward table that step: its reward is left out of the comparison then.
 # - Other observations 2e-6 (measured 1.8e-7), rewards as for the flat task (measured 2e-8): ground
 #   heights under base and feet are numpy's float64 rounded to float32, one more float32 rounding.
-# - What the device env brings to the host per step: the one (8, N) read and the corridor envs'
-#   base x y for the heading targets (counted through training.env.to_host).
+# - What the device env brings to the host per step: the one (rows, N) read (counted through
+#   training.env.to_host); the corridor envs' heading targets are steered on the device.
 
 TERRAIN_ENVS, TERRAIN_STEPS = 16, 60
 HEIGHTS = slice(obs_spec.obs_size(FULL_TERMS) - 693, obs_spec.obs_size(FULL_TERMS))  # the last term
@@ -360,10 +360,9 @@ def test_terrain_step_reads_only_small_vectors_from_the_device(terrain_rollout):
     steps, calls, _, _, reads_per_step = terrain_rollout
     assert all(kind is torch.Tensor for _, kind, _ in calls["device"])  # maps and ids stay tensors
     for reads in reads_per_step:
-        # the one (rows, N) read of _read_step, and the base x y of the corridor envs (steering)
-        assert 1 <= len(reads) <= 2, reads
-        assert all(shape[-1] in (TERRAIN_ENVS, 2) and len(shape) == 2 for shape in reads), reads
-        assert max(np.prod(shape) for shape in reads) <= 8 * TERRAIN_ENVS
+        # the one (rows, N) read of _read_step; the corridor steering reads nothing
+        assert len(reads) == 1 and len(reads[0]) == 2 and reads[0][1] == TERRAIN_ENVS, reads
+        assert reads[0][0] <= 8, reads  # done, fell, base x y, stumbling, commands x y, class id
 
 
 def test_terrain_writes_heights_and_classes_match(terrain_rollout):

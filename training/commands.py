@@ -61,8 +61,10 @@ def corridor_heading_target(
     axis_heading_rad: np.ndarray, lateral_offset_m: np.ndarray, lookahead_m: float
 ) -> np.ndarray:
     """Heading towards the point of the corridor axis lookahead_m ahead of a robot that stands
-    lateral_offset_m to the left of the axis (negative: right)."""
-    return wrap_to_pi(axis_heading_rad - np.arctan2(lateral_offset_m, lookahead_m))
+    lateral_offset_m to the left of the axis (negative: right). numpy or torch (on its device)."""
+    xp = namespace(axis_heading_rad, lateral_offset_m)
+    lookahead = xp.full_like(lateral_offset_m, lookahead_m)
+    return wrap_to_pi(axis_heading_rad - xp.atan2(lateral_offset_m, lookahead))
 
 
 class CommandSampler:

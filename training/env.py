@@ -125,6 +125,10 @@ class Solo12Env(VecEnv):
         self._noise_rng = self.rng if dev is None else torch.Generator(device=dev).manual_seed(cfg.seed)
         # Trench/bridge envs walk along the corridor they face (commands.py); NaN: free commands.
         self.corridor_heading_rad = np.full(n, np.nan)
+        # The same axes and their tiles' centres as the env's arrays, for the per-step steering on
+        # the env's device; written at the resets (only those rows cross).
+        self._corridor_axis_rad = full((n,), np.nan, dev)
+        self._corridor_centre_xy_m = zeros((n, 2), dev)
         # A share of stair/obstacle envs walks forward along its spawn heading; NaN: free commands.
         self.climb_heading_rad = np.full(n, np.nan)
         self.episodes = EpisodeTracker(n)
@@ -359,16 +363,18 @@ class Solo12Env(VecEnv):
             self.last_step = self.backend.step(self.q_target)
             self._obs = self._observe()
 
-    def _steer_along_corridors(self, base_xy_m: np.ndarray) -> None:
-        """Heading targets of trench/bridge envs: back to their corridor's axis (commands.py)."""
-        ids = np.flatnonzero(np.isfinite(self.corridor_heading_rad))
-        if len(ids) == 0:
+    def _steer_along_corridors(self, base_xy_m) -> None:
+        """Heading targets of trench/bridge envs: back to their corridor's axis (commands.py),
+        computed where the env's arrays are (nothing is read back from the device)."""
+        if not np.isfinite(self.corridor_heading_rad).any():  # the host knows who has a corridor
             return
-        axis = self.corridor_heading_rad[ids]
-        offset = to_host(base_xy_m[ids_on(ids, base_xy_m)]) - self.curriculum.tile_centres(ids)
-        lateral = -np.sin(axis) * offset[:, 0] + np.cos(axis) * offset[:, 1]
-        lookahead = self.cfg.commands.corridor_lookahead_m
-        put_rows(self.commands.heading_target_rad, ids, corridor_heading_target(axis, lateral, lookahead))
+        axis = self._corridor_axis_rad
+        xp = namespace(axis)
+        offset = base_xy_m - self._corridor_centre_xy_m
+        lateral = -xp.sin(axis) * offset[:, 0] + xp.cos(axis) * offset[:, 1]
+        target = corridor_heading_target(axis, lateral, self.cfg.commands.corridor_lookahead_m)
+        heading = self.commands.heading_target_rad
+        heading[...] = xp.where(xp.isfinite(axis), target, heading)  # NaN axis: free commands
 
     def _read_step(
         self, done, terminated, res: StepResult, raw_class_ids, stumbling
@@ -433,6 +439,10 @@ class Solo12Env(VecEnv):
         xy, yaw = self.curriculum.spawn(env_ids)
         narrow = self.curriculum.on_narrow_tile(env_ids)
         self.corridor_heading_rad[env_ids] = np.where(narrow, yaw, np.nan)
+        put_rows(self._corridor_axis_rad, env_ids, self.corridor_heading_rad[env_ids])
+        corridor_ids = env_ids[narrow]
+        if len(corridor_ids):
+            put_rows(self._corridor_centre_xy_m, corridor_ids, self.curriculum.tile_centres(corridor_ids))
         forward = self.curriculum.on_climb_tile(env_ids)
         forward &= self.rng.random(n) < self.cfg.commands.forward_on_climb_probability
         self.climb_heading_rad[env_ids] = np.where(forward, yaw, np.nan)
