@@ -61,7 +61,7 @@ def host_copy(res: StepResult) -> StepResult:
     def host(values) -> np.ndarray:
         if isinstance(values, np.ndarray):
             return values.copy()
-        array = to_host(values)  # a CPU tensor's memory: astype and copy never return a view of it
+        array = to_host(values)  # a CPU tensor: a view of its memory, so astype/copy make the copy
         return array.astype(np.float64) if array.dtype.kind == "f" else array.copy()
 
     return StepResult(**{f.name: host(getattr(res, f.name)) for f in dataclasses.fields(res)})
