@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Iterator
@@ -35,19 +36,16 @@ DIAGNOSTICS_WAIT_S = 10.0  # ten periods: a loaded host can hold a node's timer 
 def fresh_sim_time_s(session: StackSession, status_name: str, cmd: tuple[float, float, float]) -> float:
     """The `sim_time_s` of the next `status_name` diagnostics to arrive, holding `cmd` meanwhile:
     a fresh reading, at most one 50 ms spin old."""
-    history = session.require_client().watch.diagnostics_history
+    client = session.require_client()
     asked_s = time.monotonic()
     while time.monotonic() - asked_s < DIAGNOSTICS_WAIT_S:
         hold(session, cmd, 0.05)
-        for arrived_s, name, values in reversed(history):
-            if arrived_s <= asked_s:
-                break
-            if name == status_name and "sim_time_s" in values:
-                return float(values["sim_time_s"])
-    arrivals = [round(at_s - asked_s, 2) for at_s, name, _ in history if name == status_name][-5:]
+        sim_s = client.diagnostics_max(status_name, "sim_time_s", asked_s)  # the clock only grows
+        if math.isfinite(sim_s):
+            return sim_s
+    latest = client.watch.diagnostics.get(status_name, {}).get("sim_time_s")
     raise AssertionError(
-        f"no '{status_name}' diagnostics with sim_time_s in {DIAGNOSTICS_WAIT_S} s "
-        f"(the last ones arrived at {arrivals} s from the request)"
+        f"no '{status_name}' diagnostics with sim_time_s in {DIAGNOSTICS_WAIT_S} s (the last said {latest})"
     )
 
 
