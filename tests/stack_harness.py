@@ -55,7 +55,10 @@ class SimulatedHold:
     Under host stalls the simulators drop the time they owe the wall clock (sim_node re-anchors,
     the hardware adapter drops lag beyond its bound), so a wall-clock window holds less physics on
     a loaded machine: a CI run dropped 2.7 s of 10. Distances and angles are measured over this.
-    `ticks()` yields every 50 ms spin; afterwards `sim_s` and `wall_s` say what the hold took.
+    `ticks()` yields once when the window opens (the starting clock reading), then after every
+    50 ms spin; afterwards `sim_s` and `wall_s` say what the hold took.
+    While it waits for the starting clock reading (up to a diagnostics period) it holds
+    `lead_in_cmd`: zero from rest, or `cmd` itself to measure a motion already under way.
     """
 
     def __init__(
@@ -65,15 +68,18 @@ class SimulatedHold:
         sim_seconds: float,
         status_name: str = SIM_NODE_STATUS,
         wall_cap_factor: float = 4.0,
+        lead_in_cmd: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
         self.session, self.cmd, self.sim_seconds, self.status_name = session, cmd, sim_seconds, status_name
+        self.lead_in_cmd = lead_in_cmd
         self.wall_cap_s = wall_cap_factor * sim_seconds  # gives up if the clock crawls slower than this
         self.sim_s = self.wall_s = 0.0
 
     def ticks(self) -> Iterator[None]:
         diagnostics = self.session.require_client().watch.diagnostics
-        started_sim_s = fresh_sim_time_s(self.session, self.status_name, (0.0, 0.0, 0.0))
+        started_sim_s = fresh_sim_time_s(self.session, self.status_name, self.lead_in_cmd)
         started_wall_s = time.monotonic()
+        yield
         while self.sim_s < self.sim_seconds and self.wall_s < self.wall_cap_s:
             hold(self.session, self.cmd, 0.05)
             latest_s = diagnostics.get(self.status_name, {}).get("sim_time_s")

@@ -37,12 +37,17 @@ def upright(session: StackSession) -> bool:
     return abs(c.base.roll_rad) < 0.5 and abs(c.base.pitch_rad) < 0.5 and c.height_above_ground_m() > 0.09
 
 
-def mean_speed_mps(session: StackSession, seconds: float, cmd=(0.0, 0.0, 0.0)) -> float:
-    """Ground-plane speed averaged over `seconds` from odom positions."""
+def mean_speed_mps(session: StackSession, sim_seconds: float, cmd=(0.0, 0.0, 0.0)) -> float:
+    """Ground-plane speed from odom positions, averaged over `sim_seconds` of simulated time (a
+    host stall makes sim_node drop time, so a wall-clock window would under-read the speed)."""
     client = session.require_client()
+    held = SimulatedHold(session, cmd, sim_seconds, lead_in_cmd=cmd)
+    ticks = held.ticks()
+    next(ticks)  # the window opens
     x0, y0 = client.base.x_m, client.base.y_m
-    hold(session, cmd, seconds)
-    return math.hypot(client.base.x_m - x0, client.base.y_m - y0) / seconds
+    for _ in ticks:
+        pass
+    return math.hypot(client.base.x_m - x0, client.base.y_m - y0) / held.sim_s
 
 
 def log_of(session: StackSession, label: str) -> str:
@@ -66,7 +71,7 @@ def test_walk_forward_and_stop(walking_stack):
     assert forward_m > 1.5 and upright(s), (forward_m, c.base, log_of(s, "pd_bridge_node")[-500:])
     assert abs(lateral_m) < 0.25 * forward_m, f"{lateral_m:.2f} m sideways for {forward_m:.2f} m forward"
     hold(s, (0.0, 0.0, 0.0), 1.5)  # decelerate
-    assert mean_speed_mps(s, 2.0) < 0.1  # stopped: under 20 cm in 2 s
+    assert mean_speed_mps(s, 2.0) < 0.1  # stopped: under 20 cm in 2 simulated s
     assert upright(s) and c.bridge_state == "walking"
 
 
@@ -90,7 +95,9 @@ def test_cmd_vel_silence_stops_the_robot(walking_stack):
     s = walking_stack
     c = s.require_client()
     hold(s, (0.4, 0.0, 0.0), 3.0)
-    assert mean_speed_mps(s, 1.0, (0.4, 0.0, 0.0)) > 0.15  # walking
+    walking_mps = mean_speed_mps(s, 1.0, (0.4, 0.0, 0.0))
+    print(f"cmd_vel 0.4 m/s: {walking_mps:.2f} m/s over 1 simulated s")
+    assert walking_mps > 0.15  # walking
     c.spin_for(2.0)  # silence: the policy zeroes the command 0.5 s after the last message
     x0, y0 = c.base.x_m, c.base.y_m
     c.spin_for(2.0)
