@@ -82,8 +82,10 @@ def training_note(path: Path) -> str:
         info = load_bundle(path).metadata.get("training", {})
     except BundleError:
         return ""
-    keys = ("task", "iterations", "commit")
-    return ", ".join(f"{k} {str(info[k])[:12]}" for k in keys if k in info)
+    shown = {key: str(info[key]) for key in ("task", "iterations", "commit") if key in info}
+    if "commit" in shown:
+        shown["commit"] = shown["commit"][:12]  # a short hash, as git prints it; the task stays whole
+    return ", ".join(f"{key} {value}" for key, value in shown.items())
 
 
 def cell(entry: dict | None, row: str) -> str:

@@ -217,3 +217,20 @@ def test_only_reruns_the_named_column_and_keeps_the_rest(tmp_path, monkeypatch):
     assert "then columns baseline (re)run by:" in text
     assert "50%" not in text and "100% (2/2)" in text and "0% (0/2)" in text
     assert make_tables.main([*common, "--keep-existing", "--only", "nonesuch"]) == 2
+
+
+def test_training_note_keeps_the_task_name_whole_and_shortens_the_commit(tmp_path):
+    import numpy as np
+    from solo12_policy import obs_spec
+    from solo12_policy.bundle import save_bundle
+
+    n = obs_spec.obs_size(obs_spec.BASELINE_OBS_TERMS)
+    training = {"task": "heightmap_stumble", "iterations": 4951, "commit": "32a3c9d3e08d" + "0" * 28}
+    bundle = save_bundle(
+        tmp_path / "bundle",
+        [(np.zeros((n, 12)), np.zeros(12))],
+        term_names=obs_spec.BASELINE_OBS_TERMS,
+        metadata_extra=training,  # save_bundle files it under "training"
+        action_clip=10.0,
+    )
+    assert make_tables.training_note(bundle) == "task heightmap_stumble, iterations 4951, commit 32a3c9d3e08d"
