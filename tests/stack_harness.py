@@ -93,6 +93,21 @@ class SimulatedHold:
         )
 
 
+def ground_distance_m(
+    session: StackSession, cmd: tuple[float, float, float], sim_seconds: float
+) -> tuple[float, float]:
+    """Hold `cmd` (already under way) for `sim_seconds` of simulated time: the straight-line
+    ground distance the base covered, from odom, and the simulated seconds it took."""
+    client = session.require_client()
+    held = SimulatedHold(session, cmd, sim_seconds, lead_in_cmd=cmd)
+    ticks = held.ticks()
+    next(ticks)  # the window opens
+    x0, y0 = client.base.x_m, client.base.y_m
+    for _ in ticks:
+        pass
+    return math.hypot(client.base.x_m - x0, client.base.y_m - y0), held.sim_s
+
+
 @contextmanager
 def walking(session: StackSession) -> Iterator[StackSession]:
     """Start the session, stand up, walk (bridge `walking`) 1 s with a zero command; afterwards

@@ -19,7 +19,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from solo12_description import constants as C
 from solo12_sim.stack_session import StackSession
-from stack_harness import SHIPPED_POLICY, SimulatedHold, hold, walking
+from stack_harness import SHIPPED_POLICY, SimulatedHold, ground_distance_m, hold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -40,14 +40,8 @@ def upright(session: StackSession) -> bool:
 def mean_speed_mps(session: StackSession, sim_seconds: float, cmd=(0.0, 0.0, 0.0)) -> float:
     """Ground-plane speed from odom positions, averaged over `sim_seconds` of simulated time (a
     host stall makes sim_node drop time, so a wall-clock window would under-read the speed)."""
-    client = session.require_client()
-    held = SimulatedHold(session, cmd, sim_seconds, lead_in_cmd=cmd)
-    ticks = held.ticks()
-    next(ticks)  # the window opens
-    x0, y0 = client.base.x_m, client.base.y_m
-    for _ in ticks:
-        pass
-    return math.hypot(client.base.x_m - x0, client.base.y_m - y0) / held.sim_s
+    distance_m, held_s = ground_distance_m(session, cmd, sim_seconds)
+    return distance_m / held_s
 
 
 def log_of(session: StackSession, label: str) -> str:

@@ -11,14 +11,13 @@ ROS_DOMAIN_ID with localhost discovery, every process ended by the session or th
 
 from __future__ import annotations
 
-import math
 import re
 import time
 
 import pytest
 from ros_harness import NodeProcess
 from solo12_sim.stack_session import StackError, StackSession
-from stack_harness import SHIPPED_POLICY, hold, walking
+from stack_harness import SHIPPED_POLICY, ground_distance_m, hold, walking
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -34,13 +33,14 @@ def test_losing_the_classifier_is_reported_and_walking_goes_on(domain_id, tmp_pa
         c = s.require_client()
         hold(s, (0.3, 0.0, 0.0), 1.0)
         s.supervisor["classifier_node"].kill()
-        x0, y0 = c.base.x_m, c.base.y_m
-        hold(s, (0.3, 0.0, 0.0), 3.0)  # check_alive at 20 Hz: reports, does not raise
-        walked_m = math.hypot(c.base.x_m - x0, c.base.y_m - y0)
+        # 3 simulated s (a host stall makes sim_node drop time); check_alive at 20 Hz all along:
+        # it reports the loss, it does not raise.
+        walked_m, walked_s = ground_distance_m(s, (0.3, 0.0, 0.0), 3.0)
         assert s.lost == ["classifier_node (rc=-9)"]
-        assert c.target_rate_hz(1.0) > 50.0, "the policy stopped publishing targets"
+        # Over 3 wall s, so that one host stall does not read as a stopped policy.
+        assert c.target_rate_hz(3.0) > 50.0, "the policy stopped publishing targets"
         assert c.bridge_state == "walking" and upright(s), (c.bridge_state, c.base)
-        assert walked_m > 0.4, f"{walked_m:.2f} m in 3 s at 0.3 m/s"
+        assert walked_m > 0.4, f"{walked_m:.2f} m in {walked_s:.2f} simulated s at 0.3 m/s"
     reports = [line for line in capsys.readouterr().out.splitlines() if "lost non-essential" in line]
     assert len(reports) == 1 and reports[0].startswith("lost non-essential classifier_node exited"), reports
 
