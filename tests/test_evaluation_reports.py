@@ -2,7 +2,10 @@
 
 import json
 
+import numpy as np
 import pytest
+from solo12_policy import obs_spec
+from solo12_policy.bundle import save_bundle
 
 from evaluation import make_tables, table_vi
 from evaluation.paper_reference import TABLE_IV_ROWS
@@ -220,10 +223,6 @@ def test_only_reruns_the_named_column_and_keeps_the_rest(tmp_path, monkeypatch):
 
 
 def test_training_note_keeps_the_task_name_whole_and_shortens_the_commit(tmp_path):
-    import numpy as np
-    from solo12_policy import obs_spec
-    from solo12_policy.bundle import save_bundle
-
     n = obs_spec.obs_size(obs_spec.BASELINE_OBS_TERMS)
     training = {"task": "heightmap_stumble", "iterations": 4951, "commit": "32a3c9d3e08d" + "0" * 28}
     bundle = save_bundle(
