@@ -13,7 +13,12 @@ No observation noise, pushes or friction randomisation: the paper's evaluation m
 policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
-as a training episode does, and is scored by evaluation.scoring at 100 Hz. The batch stops
+as a training episode does, and is scored by evaluation.scoring at 100 Hz. With stand_s > 0 the
+policy first stands there at a zero command for that long, and the attempt clock starts after
+it: the start a robot gets on the stack, where the PyBullet runners stand the robot up and run
+the policy at a zero command before walk. A policy that walks when commanded from its first
+step can still fail to start from a stand (a still stance it never leaves); stand_s measures
+that. The batch stops
 once every attempt's outcome is final (success, fall, base contact, off course, stuck) or the
 time limit has passed. Base contact is the training's termination signal, the contact sensor on
 base_link (training.backend StepResult.base_contact: any physics step of the policy step): the
@@ -148,8 +153,12 @@ def run_row_mujoco(
     row: str,
     nthread: int = 2,
     max_time_s: float | None = None,
+    stand_s: float = 0.0,
 ) -> RowResult:
-    """All attempts of one row, batched; max_time_s caps the course's time limit (tests)."""
+    """All attempts of one row, batched; max_time_s caps the course's time limit (tests);
+    stand_s: seconds of policy steps at a zero command before the attempt clock starts."""
+    if not (stand_s >= 0.0 and np.isfinite(stand_s)):
+        raise ValueError(f"stand_s must be a finite number >= 0, got {stand_s!r}")
     started = time.monotonic()
     goal = goal_of(course)
     limit_s = goal.time_limit_s if max_time_s is None else min(goal.time_limit_s, max_time_s)
@@ -160,10 +169,13 @@ def run_row_mujoco(
         qpos0, qvel0 = start_states(course, plans)
         backend.set_state(np.arange(n), qpos0, qvel0)
         res = backend.step(np.tile(C.NOMINAL_JOINT_POS, (n, 1)))  # first state, as the training env
+        actions = np.zeros((n, C.NUM_JOINTS))
+        for _ in range(int(round(stand_s / C.POLICY_DT_S))):
+            actions, q_target = policy_step(bundle, res, np.zeros((n, 3)), actions, sampler)
+            res = backend.step(q_target)
         max_steps = int(round(limit_s / C.POLICY_DT_S))
         recorder = _Recorder(n, max_steps)
         diverged = np.zeros(n, dtype=bool)
-        actions = np.zeros((n, C.NUM_JOINTS))
         decided: list = [None] * n
         for step in range(max_steps + 1):
             diverged |= _restart_diverged(backend, res, qpos0, qvel0)

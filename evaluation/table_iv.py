@@ -2,7 +2,7 @@
 
     python -m evaluation.table_iv --policy DIR --sim mujoco|pybullet|pybullet-lockstep
                                   [--attempts 10] [--seed S] [--rows planar trench_bridge ...]
-                                  [--course FILE] [--json PATH] [--latency-ms MS]
+                                  [--course FILE] [--json PATH] [--latency-ms MS] [--stand-s S]
 
 10 attempts per row on the evaluation courses (planar; planar with random obstacles; inclined
 terrain and stairs; trench/bridge; all but inclines/stairs continuously; all continuously),
@@ -15,7 +15,10 @@ the training sidecar's physics; --sim pybullet drives the whole ROS stack (run i
 scripts/with_ros.sh); --sim pybullet-lockstep steps the stack's ROS-free cores in one process
 (evaluation.pybullet_lockstep: PyBullet physics without transport or host timing, each attempt
 at its own start pose, faster than real time; --latency-ms sets the state ->
-command delay). The seed and every attempt's start pose and command are printed. One line per row, then:
+command delay). --stand-s S (mujoco): the policy stands at a zero command for S seconds before
+each attempt, as on the stack, where the bridge stands the robot up first (default 0: the
+training episode's start). The seed and every attempt's start pose and command are printed.
+One line per row, then:
 
     policy=... sim=... all_continuously_success=...
 
@@ -62,6 +65,7 @@ def evaluate_bundle(
     restart_per_attempt: bool = False,
     courses: list[Course] | None = None,
     latency_ms: int | None = None,
+    stand_s: float = 0.0,
 ) -> list[RowResult]:
     """Run the chosen rows, then each of `courses` as a row named after it.
 
@@ -85,7 +89,9 @@ def evaluate_bundle(
         if sim == "mujoco":
             from evaluation.mujoco_runner import run_row_mujoco
 
-            result = run_row_mujoco(bundle, course, plans, key, nthread=nthread, max_time_s=max_time_s)
+            result = run_row_mujoco(
+                bundle, course, plans, key, nthread=nthread, max_time_s=max_time_s, stand_s=stand_s
+            )
         elif sim == "pybullet-lockstep":
             from evaluation.pybullet_lockstep import run_row_pybullet_lockstep
 
@@ -151,6 +157,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="pybullet-lockstep: policy targets reach the bridge this much simulated time later "
         "(default: pybullet_lockstep.DEFAULT_LATENCY_MS)",
     )
+    p.add_argument(
+        "--stand-s",
+        type=float,
+        default=0.0,
+        help="mujoco: seconds the policy stands at a zero command before each attempt (the stack's "
+        "start; default 0, the training episode's)",
+    )
     return p.parse_args(argv)
 
 
@@ -162,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.latency_ms is not None and (args.sim != "pybullet-lockstep" or args.latency_ms < 0):
         print("--latency-ms: >= 0, and only with --sim pybullet-lockstep", file=sys.stderr)
         return 2
+    if args.stand_s != 0.0 and (args.sim != "mujoco" or not (0.0 < args.stand_s < 60.0)):
+        print("--stand-s: between 0 and 60 s, and only with --sim mujoco", file=sys.stderr)
+        return 2
     user_courses = []
     if args.course is not None:
         try:
@@ -171,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     rows = args.rows if args.rows is not None else [] if user_courses else [r.key for r in TABLE_IV_ROWS]
     course_note = f" course={args.course}" if args.course is not None else ""
+    course_note += f" stand_s={args.stand_s:g}" if args.stand_s else ""
     print(
         f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}"
         + course_note,
@@ -198,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
             restart_per_attempt=args.restart_per_attempt,
             courses=user_courses,
             latency_ms=args.latency_ms,
+            stand_s=args.stand_s,
         )
     except BundleError as exc:
         print(f"cannot evaluate {args.policy}: {exc}", file=sys.stderr)
@@ -208,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
             "policy": args.policy,
             "sim": args.sim,
             "seed": args.seed,
+            "stand_s": args.stand_s,
             "attempts": args.attempts,
             "node_params": node_params,
             "course": str(args.course) if args.course is not None else None,

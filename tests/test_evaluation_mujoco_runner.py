@@ -229,3 +229,35 @@ def test_course_backend_is_the_training_collision_model_on_the_course_physics_gr
             for geom in [TERRAIN_GEOM, *boxes]:
                 assert model.geom(geom).priority[0] == 1
                 np.testing.assert_allclose(model.geom(geom).solref, HFIELD_SOLREF)
+
+
+def test_stand_s_runs_the_policy_at_a_zero_command_before_the_attempt_clock(random_bundle, monkeypatch):
+    """--stand-s: the first stand_s / 10 ms policy steps get zero commands, then the row's own."""
+    from evaluation import mujoco_runner
+
+    commands = []
+    real_policy_step = mujoco_runner.policy_step
+
+    def recording_policy_step(bundle, res, cmd, last_actions, sampler):
+        commands.append(np.array(cmd, dtype=np.float64))
+        return real_policy_step(bundle, res, cmd, last_actions, sampler)
+
+    monkeypatch.setattr(mujoco_runner, "policy_step", recording_policy_step)
+    course = load_course("planar")
+    plans = plan_attempts(course, 2, seed=3)
+    mujoco_runner.run_row_mujoco(
+        load_bundle(random_bundle), course, plans, "planar", nthread=1, max_time_s=0.05, stand_s=0.03
+    )
+    assert len(commands) == 3 + 5  # 3 standing steps, then the 5 steps of the attempt clock's 0.05 s
+    for cmd in commands[:3]:
+        np.testing.assert_array_equal(cmd, np.zeros((2, 3)))
+    assert all(np.abs(cmd[:, 0]).min() > 0.1 for cmd in commands[3:])  # the course's forward command
+
+
+@pytest.mark.parametrize(
+    "extra", [["--stand-s", "-1"], ["--stand-s", "nan"], ["--stand-s", "1", "--sim", "pybullet-lockstep"]]
+)
+def test_table_iv_refuses_a_bad_stand_s(random_bundle, extra, capsys):
+    rc = table_iv.main(["--policy", str(random_bundle), "--rows", "planar", *extra])
+    assert rc == 2
+    assert "--stand-s" in capsys.readouterr().err
