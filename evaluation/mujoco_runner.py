@@ -14,13 +14,12 @@ policy, not the noise.
 
 An attempt starts from its plan's start pose at the spawn height with the nominal joint pose,
 as a training episode does, and is scored by evaluation.scoring at 100 Hz. With stand_s > 0 the
-policy first stands there at a zero command for that long, and the attempt clock starts after
-it: the start a robot gets on the stack, where the PyBullet runners stand the robot up and run
-the policy at a zero command before walk. A policy that walks when commanded from its first
-step can still fail to start from a stand (a still stance it never leaves); stand_s measures
-that. The batch stops
-once every attempt's outcome is final (success, fall, base contact, off course, stuck) or the
-time limit has passed. Base contact is the training's termination signal, the contact sensor on
+policy first holds a stand there at a zero command for that long, and the attempt clock starts
+after it: the start a robot gets on the stack, where the bridge stands it up and the policy
+runs at a zero command before walk. A policy that walks when commanded from its first step can
+still fail to start from a stand (a still stance it never leaves); stand_s shows that. The batch
+stops once every attempt's outcome is final (success, fall, base contact, off course, stuck) or
+the time limit has passed. Base contact is the training's termination signal, the contact sensor on
 base_link (training.backend StepResult.base_contact: any physics step of the policy step): the
 base touching the ground, a wall, a riser or a box. A diverged simulation (NaN state) counts as
 a fall; that env is put back at its start so the batch goes on.
