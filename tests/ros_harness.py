@@ -10,6 +10,7 @@ lib/PKG/EXE.
 from __future__ import annotations
 
 import ast
+import atexit
 import contextlib
 import fcntl
 import os
@@ -100,8 +101,19 @@ def executable_path(package: str, executable: str) -> Path:
     return path
 
 
+_NODE_LOGS: list[Path] = []  # NodeProcess output files, removed when the test run ends
+
+
+@atexit.register
+def _remove_node_logs() -> None:
+    # Tests read a node's output after its process ended (and print it when they fail), so the
+    # files stay for the run; afterwards nothing of a test run is left in the temp directory.
+    for path in _NODE_LOGS:
+        path.unlink(missing_ok=True)
+
+
 class NodeProcess:
-    """One node started from the colcon install, output kept in a file."""
+    """One node started from the colcon install, output kept in a file until the run ends."""
 
     def __init__(
         self,
@@ -117,6 +129,7 @@ class NodeProcess:
             cmd += ["--ros-args"] + [x for k, v in params.items() for x in ("-p", f"{k}:={_param(v)}")]
         self.name = f"{package}/{executable}"
         self._log = tempfile.NamedTemporaryFile(prefix=f"{executable}-", suffix=".log", delete=False)
+        _NODE_LOGS.append(Path(self._log.name))
         self.proc = subprocess.Popen(
             cmd,
             env=env or ros_env(domain_id),
