@@ -22,12 +22,31 @@ def test_two_iteration_training_exports_loadable_bundle(tmp_path):
     assert meta["training"]["task"] == "flat"
     assert meta["training"]["iterations"] == 2
     assert meta["training"]["config"]["env"]["num_envs"] == 8
+    assert meta["training"]["update_threads"] == 1  # the PPO update takes the rollout threads on the CPU
     assert meta["action"]["clip"] == meta["training"]["config"]["env"]["clip_actions"]
     action = bundle.act(np.zeros((3, 48), dtype=np.float32))
     assert action.shape == (3, 12) and np.all(np.isfinite(action))
     # Checkpoints and TensorBoard logs went to the log root.
     assert list((tmp_path / "logs" / "flat").glob("*/model_*.pt"))
     assert list((tmp_path / "logs" / "flat").glob("*/events.out.tfevents.*"))
+
+
+def test_the_ppo_update_runs_on_its_own_torch_threads_and_gives_them_back():
+    import torch
+
+    from training.train import _with_torch_threads, default_update_threads
+
+    assert default_update_threads(2, "cpu") == 2
+    assert default_update_threads(2, "cuda:0") is None  # the update runs on the GPU there
+    seen = []
+    update = _with_torch_threads(lambda: seen.append(torch.get_num_threads()), 2)
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        update()
+        assert seen == [2] and torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_exported_bundle_acts_like_the_rsl_rl_actor(tmp_path):

@@ -20,7 +20,7 @@ from solo12_description import mujoco_model
 from training.distributed import check_device
 from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.tasks import PPO_PAPER, get_task
-from training.train import make_runner
+from training.train import default_update_threads, make_runner
 
 
 def cuda_device(device) -> str | None:
@@ -68,7 +68,7 @@ def main() -> None:
         "--update-threads",
         type=int,
         default=None,
-        help="torch threads in the PPO update (default: the train default)",
+        help="torch threads in the PPO update (default: the train default, --threads on the CPU)",
     )
     p.add_argument(
         "--collision-model",
@@ -93,8 +93,11 @@ def main() -> None:
     if args.paper_nets:
         task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
     env = Solo12Env(task.env)
+    update_threads = args.update_threads
+    if update_threads is None:
+        update_threads = default_update_threads(args.threads, args.device)
     with contextlib.redirect_stdout(io.StringIO()):
-        runner = make_runner(task, env, None, None, update_threads=args.update_threads, device=args.device)
+        runner = make_runner(task, env, None, None, update_threads=update_threads, device=args.device)
         if args.actor_from:
             runner.load(args.actor_from, load_cfg={"actor": True, "critic": True})
     policy = runner.alg
@@ -136,7 +139,7 @@ def main() -> None:
     print(
         f"task={args.task} collision_model={task.env.collision_model} envs={args.envs} "
         f"backend={args.backend} device={args.device} "
-        f"rollout_threads={args.threads} torch_threads={args.torch_threads}"
+        f"rollout_threads={args.threads} torch_threads={args.torch_threads} update_threads={update_threads}"
     )
     print(f"actor={task.ppo['actor']['hidden_dims']} critic={task.ppo['critic']['hidden_dims']}")
     print(f"env step (batch of {args.envs}): {per_step_ms:.2f} ms")

@@ -71,6 +71,14 @@ def make_runner(
     return runner
 
 
+def default_update_threads(rollout_threads: int, device: str) -> int | None:
+    """Torch threads for the PPO update: on the CPU, as many as the physics had. The rollout
+    threads sit idle while PPO learns, and over a 6144-sample minibatch two threads are ~1.8x
+    faster than one (`make bench-train`, 2026-12-22: update 2.23 -> 1.44 s flat, 5.39 -> 3.27 s
+    adaptive). Collection stays on one torch thread (see `train`). On a GPU: unchanged."""
+    return rollout_threads if device == "cpu" else None
+
+
 def _with_torch_threads(fn, threads: int):
     def call(*args, **kwargs):
         before = torch.get_num_threads()
@@ -184,6 +192,7 @@ def train(
     full_penalties: bool = False,
     backend: str = "mujoco",
     device: str = "cpu",
+    update_threads: int | None = None,
 ) -> tuple[Path, int, float]:
     # One torch thread: on this shared 2-core machine a 2-thread torch matmul waits at OpenMP
     # barriers and runs ~10x slower than one thread (measured 2.5 ms vs 0.22 ms for 1536x48x128).
@@ -209,8 +218,10 @@ def train(
     commit_at_start = git_commit()  # the code that trains, not what HEAD is by the end
     log_dir = log_root / task.name / time.strftime("%Y%m%d-%H%M%S")
     env = Solo12Env(task.env)
+    if update_threads is None:
+        update_threads = default_update_threads(threads, device)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the model architecture
-        runner = make_runner(task, env, log_dir, save_interval, device=device)
+        runner = make_runner(task, env, log_dir, save_interval, update_threads=update_threads, device=device)
     if resume and init_from:
         raise ValueError("--resume continues a run of this task; --init-from starts a new one: pick one")
     install_checkpoint_state(runner, env, ranks)
@@ -238,6 +249,7 @@ def train(
         "physics_backend": task.env.physics_backend,
         "device": device,
         "world_size": ranks.world_size,
+        "update_threads": update_threads,
         "wall_min_this_run": round((time.time() - start) / 60.0, 2),
         "log_dir": str(log_dir.relative_to(REPO_ROOT)) if log_dir.is_relative_to(REPO_ROOT) else str(log_dir),
         "config": {"env": _jsonable(task.env), "ppo": _jsonable(task.ppo), "description": task.description},
@@ -263,6 +275,12 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument(
+        "--update-threads",
+        type=int,
+        default=None,
+        help="torch threads in the PPO update only (default: --threads on the CPU)",
+    )
     p.add_argument(
         "--init-from",
         type=Path,
@@ -298,6 +316,7 @@ def main() -> None:
         full_penalties=args.full_penalties,
         backend=args.backend,
         device=args.device,
+        update_threads=args.update_threads,
     )
     if ranks_from_environment().rank != 0:
         return
