@@ -186,11 +186,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"cannot run --course: {one_line(exc)}", file=sys.stderr)  # names the file and key
             return 2
     rows = args.rows if args.rows is not None else [] if user_courses else [r.key for r in TABLE_IV_ROWS]
-    course_note = f" course={args.course}" if args.course is not None else ""
-    course_note += f" stand_s={args.stand_s:g}" if args.stand_s else ""
+    run_note = f" course={args.course}" if args.course is not None else ""
+    run_note += f" stand_s={args.stand_s:g}" if args.stand_s else ""
     print(
-        f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}"
-        + course_note,
+        f"Table IV: policy={args.policy} sim={args.sim} attempts={args.attempts} seed={args.seed}" + run_note,
         flush=True,
     )
     try:
