@@ -79,6 +79,8 @@ def main() -> None:
     p.add_argument("--backend", default="mujoco", choices=PHYSICS_BACKENDS, help="physics engine")
     p.add_argument("--device", default="cpu", help="PPO's torch device, and Warp's with --backend warp")
     args = p.parse_args()
+    if args.update_threads is not None and args.update_threads < 1:
+        p.error(f"--update-threads must be at least 1, got {args.update_threads}")
     torch.set_num_threads(args.torch_threads)
     try:
         check_device(args.device)

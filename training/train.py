@@ -301,6 +301,8 @@ def main() -> None:
         "under torchrun each rank takes cuda:LOCAL_RANK)",
     )
     args = p.parse_args()
+    if args.update_threads is not None and args.update_threads < 1:
+        p.error(f"--update-threads must be at least 1, got {args.update_threads}")
     path, its, wall = train(
         args.task,
         args.iterations,
