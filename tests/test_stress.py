@@ -60,6 +60,7 @@ def test_stress_runs_and_reports(domain_id, tmp_path, actuator, kill):
         f"rej_{actuator}_source",
         "rej_bridge_joint_targets",
         "rej_policy_odom",
+        "upright",
     ):
         assert key in figures, (key, lines[-1])
     assert figures["nonfinite_commands"] == "0", lines[-1]

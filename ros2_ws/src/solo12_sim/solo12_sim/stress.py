@@ -37,7 +37,9 @@ watchdog; --robot-watchdogs gives the bridge and the policy their own (the robot
 and hardware_node the shipped config's, instead of the simulated stack's 0.5 s.
 
 falls = base tilt onsets (|roll| or |pitch| > 0.5 rad) in phases 1-3, plus any damping in
-phases 1 and 3. Rejections per kind are read from /diagnostics at the end of phase 3: the
+phases 1 and 3. After a fall the stack is damped, reset (sim_node; also when the robot tipped
+over without a latch) and stood up again; on hardware_node a robot that tipped over (or latched)
+stays down, as only a person could right it: upright=no, and the later phases run damped. Rejections per kind are read from /diagnostics at the end of phase 3: the
 actuator (commands_rejected_<kind>: rej_sim_<kind>, or rej_hardware_<kind> for hardware_node),
 the bridge (<input>_rejected), the policy (rejected_<input>).
 nonfinite_commands counts the non-finite /joint_commands received here over the whole run
@@ -56,7 +58,8 @@ here larger than all of them is this process's own (it runs at normal priority b
 onlookers' start-up).
 Last line:
 
-    falls=... watchdog_trips=... nonfinite_commands=... hostile_dampings=... kill_to_damping_ms=...
+    falls=... watchdog_trips=... nonfinite_commands=... hostile_dampings=... upright=yes|no
+    kill_to_damping_ms=...
     non_essential_kill_walk_m=... onlooker_joins=... onlooker_odom_gap_ms=...
     onlooker_sim_gap_ms=... onlooker_bridge_input_age_ms=... onlooker_policy_publish_ms=...
     kill_height_map_gap_ms=...
@@ -236,6 +239,7 @@ class Stress:
         self.counting_falls = False
         self.fall_notes: list[str] = []
         self.phase = "start"  # named in a fall's note
+        self.upright = True  # False once the robot is down for good (hardware_node, tipped over)
 
     def tick(self, seconds: float, hostile: bool = False, extra: Callable[[], None] | None = None) -> None:
         """Walk for `seconds`: cmd_vel and hostile messages at 20 Hz, falls counted, nodes checked."""
@@ -269,20 +273,42 @@ class Stress:
     def actuator_damping(self) -> bool:
         return self.client.actuator_latched()
 
-    def recover(self, reset: bool) -> None:
-        """Damp, (sim/reset), stand up and walk again."""
+    def tipped_over(self) -> bool:
+        """Lying beyond the bridge's tilt limit: it refuses to stand up from there."""
+        b = self.client.base
+        return max(abs(b.roll_rad), abs(b.pitch_rad)) > SafetyConfig().tilt_limit_rad
+
+    def recover(self, reset: bool) -> bool:
+        """Damp, (sim/reset), stand up and walk again; False where nothing here can right the robot.
+
+        A robot that tipped over without a latch (a fall, not a refusal) is reset like a latched
+        one on sim_node. On hardware_node nothing but a person can right it (as on the robot):
+        the run goes on damped, so the kills are still measured, and `upright` says it stayed down.
+        """
+        if not self.upright:
+            return False
         ok, message = self.client.call("damp", timeout_s=2.0)
         if not ok:
             raise StackError(f"pd_bridge/damp refused: {message}")
         self.client.spin_for(0.3)
+        reset = reset or self.tipped_over()
         if reset and self.actuator == "hardware":
-            raise StackError("hardware_node latched safety, which only a restart clears (as on the robot)")
+            self.upright = False
+            b = self.client.base
+            why = "latched safety, which only a restart clears" if self.actuator_damping() else "tipped over"
+            print(
+                f"hardware_node {why} (roll {b.roll_rad:+.2f} rad, pitch {b.pitch_rad:+.2f} rad): as on "
+                "the robot nothing here can right it; the remaining phases run damped",
+                flush=True,
+            )
+            return False
         if reset:
             ok, message = self.client.call("reset", timeout_s=2.0)
             if not ok:
                 raise StackError(f"sim/reset refused: {message}")
             self.client.spin_until(lambda: not self.actuator_damping(), 2.5)
         self.session.stand_up_and_walk()
+        return True
 
 
 def run_onlookers(stress: Stress, count: int, seconds: float, log_dir: Path) -> int:
@@ -577,6 +603,7 @@ def main(argv: list[str] | None = None) -> int:
             "watchdog_trips": trips,
             "nonfinite_commands": c.watch.non_finite_joint_commands,
             "hostile_dampings": hostile_dampings,
+            "upright": "yes" if s.upright else "no",
             "killed": args.kill,
             "watchdogs": "robot" if args.robot_watchdogs else "sim",
             "kill_to_damping_ms": f"{kill_ms:.0f}",
