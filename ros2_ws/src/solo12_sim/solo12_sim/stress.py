@@ -39,7 +39,8 @@ and hardware_node the shipped config's, instead of the simulated stack's 0.5 s.
 falls = base tilt onsets (|roll| or |pitch| > 0.5 rad) in phases 1-3, plus any damping in
 phases 1 and 3. After a fall the stack is damped, reset (sim_node; also when the robot tipped
 over without a latch) and stood up again; on hardware_node a robot that tipped over (or latched)
-stays down, as only a person could right it: upright=no, and the later phases run damped. Rejections per kind are read from /diagnostics at the end of phase 3: the
+stays down, as only a person could right it: upright=no, and the later phases run damped.
+Rejections per kind are read from /diagnostics at the end of phase 3: the
 actuator (commands_rejected_<kind>: rej_sim_<kind>, or rej_hardware_<kind> for hardware_node),
 the bridge (<input>_rejected), the policy (rejected_<input>).
 nonfinite_commands counts the non-finite /joint_commands received here over the whole run
