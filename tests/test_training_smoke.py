@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from solo12_policy import obs_spec
 from solo12_policy.bundle import load_bundle
 
@@ -34,10 +35,11 @@ def test_two_iteration_training_exports_loadable_bundle(tmp_path):
 def test_the_ppo_update_runs_on_its_own_torch_threads_and_gives_them_back():
     import torch
 
-    from training.train import _with_torch_threads, default_update_threads
+    from training.train import _with_torch_threads, update_threads_for
 
-    assert default_update_threads(2, "cpu") == 2
-    assert default_update_threads(2, "cuda:0") is None  # the update runs on the GPU there
+    assert update_threads_for(None, 2, "cpu") == 2
+    assert update_threads_for(None, 2, "cuda:0") is None  # the update runs on the GPU there
+    assert update_threads_for(1, 2, "cpu") == 1
     seen = []
     update = _with_torch_threads(lambda: seen.append(torch.get_num_threads()), 2)
     before = torch.get_num_threads()
@@ -78,3 +80,17 @@ def test_exported_bundle_acts_like_the_rsl_rl_actor(tmp_path):
         expected = actor(obs).numpy()
     np.testing.assert_allclose(bundle.act(obs["policy"].numpy()), expected, rtol=1e-4, atol=1e-5)
     env.close()
+
+
+def test_update_threads_below_one_are_refused_at_the_command_line():
+    import argparse
+
+    from training.train import add_update_threads_argument
+
+    parser = argparse.ArgumentParser(prog="train")
+    add_update_threads_argument(parser)
+    assert parser.parse_args(["--update-threads", "3"]).update_threads == 3
+    assert parser.parse_args([]).update_threads is None
+    for bad in ("0", "-2", "two"):
+        with pytest.raises(SystemExit):
+            parser.parse_args(["--update-threads", bad])

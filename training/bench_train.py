@@ -20,7 +20,7 @@ from solo12_description import mujoco_model
 from training.distributed import check_device
 from training.env import PHYSICS_BACKENDS, Solo12Env
 from training.tasks import PPO_PAPER, get_task
-from training.train import default_update_threads, make_runner
+from training.train import add_update_threads_argument, make_runner, update_threads_for
 
 
 def cuda_device(device) -> str | None:
@@ -64,12 +64,7 @@ def main() -> None:
         default=None,
         help="rsl_rl checkpoint to act with (default: the untrained actor, init std 1: flailing robots)",
     )
-    p.add_argument(
-        "--update-threads",
-        type=int,
-        default=None,
-        help="torch threads in the PPO update (default: the train default, --threads on the CPU)",
-    )
+    add_update_threads_argument(p)
     p.add_argument(
         "--collision-model",
         default=None,
@@ -79,8 +74,6 @@ def main() -> None:
     p.add_argument("--backend", default="mujoco", choices=PHYSICS_BACKENDS, help="physics engine")
     p.add_argument("--device", default="cpu", help="PPO's torch device, and Warp's with --backend warp")
     args = p.parse_args()
-    if args.update_threads is not None and args.update_threads < 1:
-        p.error(f"--update-threads must be at least 1, got {args.update_threads}")
     torch.set_num_threads(args.torch_threads)
     try:
         check_device(args.device)
@@ -95,9 +88,7 @@ def main() -> None:
     if args.paper_nets:
         task = type(task)(**{**task.__dict__, "ppo": PPO_PAPER})
     env = Solo12Env(task.env)
-    update_threads = args.update_threads
-    if update_threads is None:
-        update_threads = default_update_threads(args.threads, args.device)
+    update_threads = update_threads_for(args.update_threads, args.threads, args.device)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = make_runner(task, env, None, None, update_threads=update_threads, device=args.device)
         if args.actor_from:

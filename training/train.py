@@ -71,12 +71,33 @@ def make_runner(
     return runner
 
 
-def default_update_threads(rollout_threads: int, device: str) -> int | None:
-    """Torch threads for the PPO update: on the CPU, as many as the physics had. The rollout
-    threads sit idle while PPO learns, and over a 6144-sample minibatch two threads are ~1.8x
-    faster than one (`make bench-train`, 2026-12-22: update 2.23 -> 1.44 s flat, 5.39 -> 3.27 s
-    adaptive). Collection stays on one torch thread (see `train`). On a GPU: unchanged."""
+def update_threads_for(requested: int | None, rollout_threads: int, device: str) -> int | None:
+    """Torch threads for the PPO update: `requested`, else on the CPU as many as the physics had.
+    The rollout threads sit idle while PPO learns, and over a 6144-sample minibatch two threads
+    are ~1.8x faster than one (`make bench-train`, 2026-12-22: update 2.23 -> 1.44 s flat,
+    5.39 -> 3.27 s adaptive). Collection stays on one torch thread (see `train`). On a GPU:
+    None, the process setting."""
+    if requested is not None:
+        return requested
     return rollout_threads if device == "cpu" else None
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (torch fails at the first update on 0 threads)."""
+    value = int(text)  # a ValueError is argparse's own "invalid positive_int value: ..."
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def add_update_threads_argument(parser: argparse.ArgumentParser) -> None:
+    """--update-threads, the same in train and bench_train."""
+    parser.add_argument(
+        "--update-threads",
+        type=positive_int,
+        default=None,
+        help="torch threads in the PPO update only (default: --threads on the CPU, unchanged on a GPU)",
+    )
 
 
 def _with_torch_threads(fn, threads: int):
@@ -218,8 +239,7 @@ def train(
     commit_at_start = git_commit()  # the code that trains, not what HEAD is by the end
     log_dir = log_root / task.name / time.strftime("%Y%m%d-%H%M%S")
     env = Solo12Env(task.env)
-    if update_threads is None:
-        update_threads = default_update_threads(threads, device)
+    update_threads = update_threads_for(update_threads, threads, device)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the model architecture
         runner = make_runner(task, env, log_dir, save_interval, update_threads=update_threads, device=device)
     if resume and init_from:
@@ -275,12 +295,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--threads", type=int, default=2, help="MuJoCo rollout threads")
     p.add_argument("--torch-threads", type=int, default=1, help="torch intra-op threads")
-    p.add_argument(
-        "--update-threads",
-        type=int,
-        default=None,
-        help="torch threads in the PPO update only (default: --threads on the CPU)",
-    )
+    add_update_threads_argument(p)
     p.add_argument(
         "--init-from",
         type=Path,
@@ -301,8 +316,6 @@ def main() -> None:
         "under torchrun each rank takes cuda:LOCAL_RANK)",
     )
     args = p.parse_args()
-    if args.update_threads is not None and args.update_threads < 1:
-        p.error(f"--update-threads must be at least 1, got {args.update_threads}")
     path, its, wall = train(
         args.task,
         args.iterations,
