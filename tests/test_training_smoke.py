@@ -13,7 +13,14 @@ from training.train import train
 def test_two_iteration_training_exports_loadable_bundle(tmp_path):
     out = tmp_path / "solo12_flat"
     path, iterations, wall_min = train(
-        "flat", iterations=2, num_envs=8, out_dir=out, log_root=tmp_path / "logs", threads=1, quiet=True
+        "flat",
+        iterations=2,
+        num_envs=8,
+        out_dir=out,
+        log_root=tmp_path / "logs",
+        threads=1,
+        quiet=True,
+        desired_kl=0.005,
     )
     assert iterations == 2 and wall_min > 0.0
     bundle = load_bundle(path)  # the same checks the policy node makes
@@ -25,6 +32,7 @@ def test_two_iteration_training_exports_loadable_bundle(tmp_path):
     assert meta["training"]["config"]["env"]["num_envs"] == 8
     assert meta["training"]["update_threads"] == 1  # the PPO update takes the rollout threads on the CPU
     assert meta["action"]["clip"] == meta["training"]["config"]["env"]["clip_actions"]
+    assert meta["training"]["config"]["ppo"]["algorithm"]["desired_kl"] == 0.005  # the run's own target
     action = bundle.act(np.zeros((3, 48), dtype=np.float32))
     assert action.shape == (3, 12) and np.all(np.isfinite(action))
     # Checkpoints and TensorBoard logs went to the log root.
@@ -94,3 +102,19 @@ def test_update_threads_below_one_are_refused_at_the_command_line():
     for bad in ("0", "-2", "two"):
         with pytest.raises(SystemExit):
             parser.parse_args(["--update-threads", bad])
+
+
+def test_a_desired_kl_override_copies_the_ppo_config_and_refuses_nonsense():
+    from training.tasks import get_task
+    from training.train import with_desired_kl
+
+    ppo = get_task("adaptive").ppo
+    tuned = with_desired_kl(ppo, 0.004)
+    assert tuned["algorithm"]["desired_kl"] == 0.004
+    assert ppo["algorithm"]["desired_kl"] == 0.01  # the task's own config is untouched
+    for bad in (0.0, -0.01, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="desired-kl"):
+            with_desired_kl(ppo, bad)
+    fixed = {**ppo, "algorithm": {**ppo["algorithm"], "schedule": "fixed"}}
+    with pytest.raises(ValueError, match="adaptive"):
+        with_desired_kl(fixed, 0.004)

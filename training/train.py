@@ -15,6 +15,7 @@ import copy
 import dataclasses
 import io
 import json
+import math
 import time
 from pathlib import Path
 
@@ -80,6 +81,19 @@ def update_threads_for(requested: int | None, rollout_threads: int, device: str)
     if requested is not None:
         return requested
     return rollout_threads if device == "cpu" else None
+
+
+def with_desired_kl(ppo: dict, desired_kl: float) -> dict:
+    """The PPO config with another KL target for rsl_rl's adaptive learning rate. A lower target
+    takes smaller policy steps: a late phase of a long run, where the course scores of exports 150
+    iterations apart swung by up to 60 points (training/README.md), can resume with one."""
+    if ppo["algorithm"].get("schedule") != "adaptive":
+        raise ValueError("--desired-kl needs the adaptive learning-rate schedule")
+    if not (desired_kl > 0.0 and math.isfinite(desired_kl)):
+        raise ValueError(f"--desired-kl must be a positive number, got {desired_kl}")
+    cfg = copy.deepcopy(ppo)
+    cfg["algorithm"]["desired_kl"] = desired_kl
+    return cfg
 
 
 def positive_int(text: str) -> int:
@@ -214,6 +228,7 @@ def train(
     backend: str = "mujoco",
     device: str = "cpu",
     update_threads: int | None = None,
+    desired_kl: float | None = None,
 ) -> tuple[Path, int, float]:
     # One torch thread: on this shared 2-core machine a 2-thread torch matmul waits at OpenMP
     # barriers and runs ~10x slower than one thread (measured 2.5 ms vs 0.22 ms for 1536x48x128).
@@ -231,6 +246,8 @@ def train(
     if full_penalties:  # e.g. after a warm start from a policy that already met the full penalties
         overrides["penalty_curriculum"] = PenaltyCurriculum(start_iteration=0, ramp_iterations=0)
     task = get_task(task_name, **overrides)
+    if desired_kl is not None:
+        task = dataclasses.replace(task, ppo=with_desired_kl(task.ppo, desired_kl))
     if ranks.distributed:  # each rank its own envs, terrain and commands
         task = dataclasses.replace(task, env=dataclasses.replace(task.env, seed=task.env.seed + ranks.rank))
     torch.manual_seed(task.env.seed)
@@ -304,6 +321,12 @@ def main() -> None:
     )
     p.add_argument("--full-penalties", action="store_true", help="penalty factor 1 from iteration 0")
     p.add_argument(
+        "--desired-kl",
+        type=float,
+        default=None,
+        help="KL target of the adaptive learning rate (default: the task's, 0.01); lower: smaller steps",
+    )
+    p.add_argument(
         "--backend",
         default="mujoco",
         choices=PHYSICS_BACKENDS,
@@ -332,6 +355,7 @@ def main() -> None:
         backend=args.backend,
         device=args.device,
         update_threads=args.update_threads,
+        desired_kl=args.desired_kl,
     )
     if ranks_from_environment().rank != 0:
         return
