@@ -24,7 +24,7 @@ SIM_POLICY_ARG := $(if $(filter command line,$(origin POLICY)),--policy $(POLICY
 SIM ?= mujoco
 
 .PHONY: setup demo sim teleop drive-check test lint train train-gpus gpu-check train-classifier bench-model measure-widths bench-sim bench-train bench-policy bench-loop bench-host bench-heightmap stress \
-	eval eval-mujoco eval-terrain eval-classifier eval-table eval-table-vi eval-fig5 clean
+	eval eval-mujoco eval-terrain eval-classifier eval-table eval-widths eval-table-vi eval-fig5 clean
 
 setup: $(VENV_STAMP) $(SOURCE_PTH_STAMP) $(WS_STAMP)
 
@@ -124,6 +124,9 @@ eval: setup
 
 eval-table: setup
 	$(ROS_RUN) $(PY) -m evaluation.make_tables $(ARGS)
+
+eval-widths: setup
+	$(ROS_RUN) $(PY) -m evaluation.corridor_widths $(ARGS)
 
 eval-table-vi: setup
 	$(ROS_RUN) $(PY) -m evaluation.table_vi $(ARGS)
