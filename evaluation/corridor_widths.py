@@ -13,7 +13,8 @@ own widths (`make measure-widths`) head the report: below the thighs' narrowest 
 trench can be entered.
 
 Writes reports/corridor_widths.md (--report) and its section of reports/README.md. Last line:
-per policy and passage the narrowest width at which at least half the attempts succeeded,
+per policy and passage the narrowest width at which at least 90 % of the attempts succeeded
+(Table IV's bar for its trench/bridge row),
 `<policy>_<trench|bridge>_min_width_m=...` (nan where no width did).
 """
 
@@ -40,8 +41,8 @@ PASSAGES = ("trench", "bridge")
 TRENCH_WIDTHS_M = (0.26, 0.28, 0.30, 0.32, 0.36, 0.40, 0.50)
 BRIDGE_WIDTHS_M = (0.26, 0.30, 0.34, 0.38, 0.42, 0.50, 0.60)
 DEFAULT_POLICIES = ("policies/solo12_adaptive", "policies/solo12_heightmap", "policies/solo12_baseline")
-# Half the attempts: the width a passage has to have for the policy to take it more often than not.
-PASS_SHARE = 0.5
+# Table IV's bar for its trench/bridge row: the narrowest width a policy takes that reliably.
+PASS_SHARE = 0.9
 SIMS = ("mujoco", "pybullet-lockstep")  # ROS-free: a whole sweep through the DDS stack takes hours
 
 

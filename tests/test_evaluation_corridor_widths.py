@@ -42,14 +42,14 @@ def _row(name: str, outcomes: list[str]) -> RowResult:
     )
 
 
-def test_the_narrowest_width_counts_half_the_attempts_and_says_nan_when_none_passed():
+def test_the_narrowest_width_needs_nine_in_ten_attempts_and_says_nan_when_none_passed():
     rows = {
         "trench_0.28": _row("trench_0.28", ["base_contact"] * 4),
         "trench_0.30": _row("trench_0.30", ["success", "success", "stuck", "base_contact"]),
-        "trench_0.32": _row("trench_0.32", ["success"] * 4),
+        "trench_0.32": _row("trench_0.32", ["success"] * 9 + ["fell"]),
         "bridge_0.30": _row("bridge_0.30", ["fell", "success", "fell", "fell"]),
     }
-    assert cw.min_pass_width(rows, "trench", [0.28, 0.30, 0.32]) == 0.30
+    assert cw.min_pass_width(rows, "trench", [0.28, 0.30, 0.32]) == 0.32
     assert math.isnan(cw.min_pass_width(rows, "bridge", [0.30]))
     assert cw.cell(rows["trench_0.30"]) == "50% (2/4): base_contact 1, stuck 1"
 
