@@ -80,7 +80,7 @@ def passage_course_yaml(kind: str, width_m: float) -> str:
 
 
 def course_name(kind: str, width_m: float) -> str:
-    return f"{kind}_{width_m:.2f}"
+    return f"{kind}_{width_m:.2f}"  # centimetres: main() refuses two widths that share one
 
 
 def passage_courses(widths: dict[str, list[float]], directory: Path) -> list[Course]:
@@ -181,6 +181,11 @@ def main(argv: list[str] | None = None) -> int:
         print("--attempts must be >= 1", file=sys.stderr)
         return 2
     widths = {"trench": sorted(set(args.trench_widths)), "bridge": sorted(set(args.bridge_widths))}
+    for kind, kind_widths in widths.items():
+        names = [course_name(kind, w) for w in kind_widths]
+        if len(set(names)) != len(names):
+            print(f"--{kind}-widths: give widths at least 1 cm apart, got {kind_widths}", file=sys.stderr)
+            return 2
     labels = [policy_label(p) for p in args.policies]
     if len(set(labels)) != len(labels):
         print(

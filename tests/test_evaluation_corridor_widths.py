@@ -81,3 +81,9 @@ def test_a_missing_bundle_is_a_clear_error_not_a_report(tmp_path, capsys):
     assert cw.main(argv + ["--no-readme"]) == 1
     assert "cannot evaluate" in capsys.readouterr().err
     assert not report.exists()
+
+
+def test_widths_closer_than_a_centimetre_are_refused_not_merged(tmp_path, capsys):
+    argv = ["--trench-widths", "0.32", "0.321", "--bridge-widths", "--report", str(tmp_path / "w.md")]
+    assert cw.main(argv + ["--no-readme"]) == 2
+    assert "1 cm apart" in capsys.readouterr().err
