@@ -27,6 +27,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from solo12_description.measure import measure_widths
 from solo12_policy.bundle import BundleError
 from solo12_terrain_classifier.courses import Course, load_course
@@ -94,6 +95,18 @@ def passage_courses(widths: dict[str, list[float]], directory: Path) -> list[Cou
     return courses
 
 
+def level_vertices(course: Course) -> int:
+    """Vertices of the height map level with the floor (trench) or deck (bridge) across the
+    middle of the passage: the width the policies can see. The engines' faces stand at exactly
+    +-w/2, but on the 0.05 m grid the height map only keeps the vertices with |y| < w/2, so
+    widths between two vertex counts look alike to a policy."""
+    passage = course.segments[1]
+    field = course.field
+    fx, fy = field.world_to_index((passage.x_start_m + passage.x_end_m) / 2.0, 0.0)
+    across = field.heights_m[int(round(float(fx))), :]
+    return int(np.sum(np.abs(across - across[int(round(float(fy)))]) < 1e-6))
+
+
 def policy_label(policy_dir: str) -> str:
     name = Path(policy_dir).resolve().name
     return name.removeprefix("solo12_")
@@ -114,6 +127,7 @@ def cell(row: RowResult) -> str:
 def report_lines(
     results: dict[str, dict[str, RowResult]],
     widths: dict[str, list[float]],
+    vertices: dict[str, int],
     robot: dict,
     sim: str,
     attempts: int,
@@ -133,21 +147,25 @@ def report_lines(
         f"{robot['base_width_m']:.3f} m, thighs at least {robot['thighs_min_apart_m']:.3f} m apart "
         f"(HAA turned in), legs {robot['haa0']['legs']:.3f} m wide at HAA 0, standing feet "
         f"{robot['stance_feet_apart_m']:.3f} m apart. Table IV's trench is 0.32 m of floor, its bridge "
-        "0.42 m wide.",
+        "0.42 m wide. The walls and the deck stand at exactly +-w/2 in the engines; the height map the "
+        "policies see keeps, on its 0.05 m grid, the vertices with |y| < w/2 level (second column), "
+        "so widths with the same count look alike to them.",
     ]
     for kind, title in (("trench", "Trench floor width (m)"), ("bridge", "Bridge top width (m)")):
         if not widths[kind]:
             continue
-        lines += ["", f"## {kind.capitalize()}", "", f"| {title} | " + " | ".join(labels) + " |"]
-        lines.append("|---|" + "---|" * len(labels))
+        header = f"| {title} | level height-map vertices | " + " | ".join(labels) + " |"
+        lines += ["", f"## {kind.capitalize()}", "", header, "|---|---|" + "---|" * len(labels)]
         for width in widths[kind]:
             name = course_name(kind, width)
             lines.append(
-                f"| {width:.2f} | " + " | ".join(cell(results[label][name]) for label in labels) + " |"
+                f"| {width:.2f} | {vertices[name]} | "
+                + " | ".join(cell(results[label][name]) for label in labels)
+                + " |"
             )
         mins = [min_pass_width(results[label], kind, widths[kind]) for label in labels]
         lines.append(
-            f"| narrowest with >= {PASS_SHARE:.0%} | "
+            f"| narrowest with >= {PASS_SHARE:.0%} | | "
             + " | ".join("-" if math.isnan(m) else f"{m:.2f}" for m in mins)
             + " |"
         )
@@ -200,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"cannot build the courses: {exc}", file=sys.stderr)
             return 2
+        vertices = {course.name: level_vertices(course) for course in courses}
         for policy, label in zip(args.policies, labels, strict=True):
             print(f"{label}: {policy}", flush=True)
             try:
@@ -218,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             results[label] = {row.row: row for row in rows}
     robot = measure_widths("primitives")  # the model training and the MuJoCo evaluation collide with
-    lines = report_lines(results, widths, robot, args.sim, args.attempts, args.seed, argv)
+    lines = report_lines(results, widths, vertices, robot, args.sim, args.attempts, args.seed, argv)
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text("\n".join(lines) + "\n")
     print(f"wrote {relative(args.report)}")

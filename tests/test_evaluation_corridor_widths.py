@@ -27,6 +27,11 @@ def test_a_passage_course_is_the_trench_bridge_rows_format_with_faces_at_half_th
     assert decks == [pytest.approx((-0.19, 0.19))]
 
 
+def test_the_height_map_sees_a_passage_in_steps_of_two_vertices(tmp_path):
+    trenches = cw.passage_courses({"trench": [0.26, 0.30, 0.32, 0.40, 0.42], "bridge": []}, tmp_path)
+    assert [cw.level_vertices(c) for c in trenches] == [5, 5, 7, 7, 9]
+
+
 @pytest.mark.parametrize(
     "kind,width", [("ditch", 0.3), ("trench", 0.0), ("bridge", -0.4), ("trench", math.nan)]
 )
@@ -63,7 +68,7 @@ def test_a_sweep_runs_the_table_iv_protocol_and_ends_with_its_figures(tmp_path, 
     # 0.20 m is narrower than the thighs can get (0.255 m): no policy can pass it.
     assert last == "sim=mujoco attempts=1 adaptive_trench_min_width_m=nan"
     text = report.read_text()
-    assert "| 0.20 | 0% (1/1)" not in text and "| 0.20 | 0% (0/1): " in text
+    assert "| 0.20 | 3 | 0% (0/1): " in text  # 3 level vertices: |y| < 0.10 m on the 0.05 m grid
     assert "thighs at least 0.255 m apart" in text
 
 
