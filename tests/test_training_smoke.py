@@ -105,8 +105,10 @@ def test_update_threads_below_one_are_refused_at_the_command_line():
 
 
 def test_a_desired_kl_override_copies_the_ppo_config_and_refuses_nonsense():
+    import argparse
+
     from training.tasks import get_task
-    from training.train import with_desired_kl
+    from training.train import positive_float, with_desired_kl
 
     ppo = get_task("adaptive").ppo
     tuned = with_desired_kl(ppo, 0.004)
@@ -115,6 +117,10 @@ def test_a_desired_kl_override_copies_the_ppo_config_and_refuses_nonsense():
     for bad in (0.0, -0.01, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="desired-kl"):
             with_desired_kl(ppo, bad)
+    for bad in ("0", "-0.01", "nan", "inf", "small"):
+        with pytest.raises(argparse.ArgumentTypeError if bad != "small" else ValueError):
+            positive_float(bad)  # argparse turns both into a usage error naming --desired-kl
+    assert positive_float("0.005") == 0.005
     fixed = {**ppo, "algorithm": {**ppo["algorithm"], "schedule": "fixed"}}
     with pytest.raises(ValueError, match="adaptive"):
         with_desired_kl(fixed, 0.004)

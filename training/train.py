@@ -104,6 +104,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (e.g. a KL target)."""
+    value = float(text)  # a ValueError is argparse's own "invalid positive_float value: ..."
+    if not (value > 0.0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
 def add_update_threads_argument(parser: argparse.ArgumentParser) -> None:
     """--update-threads, the same in train and bench_train."""
     parser.add_argument(
@@ -322,7 +330,7 @@ def main() -> None:
     p.add_argument("--full-penalties", action="store_true", help="penalty factor 1 from iteration 0")
     p.add_argument(
         "--desired-kl",
-        type=float,
+        type=positive_float,
         default=None,
         help="KL target of the adaptive learning rate (default: the task's, 0.01); lower: smaller steps",
     )
