@@ -33,7 +33,7 @@ from solo12_policy.bundle import BundleError
 from solo12_terrain_classifier.courses import Course, load_course
 
 from evaluation.protocol import DEFAULT_SEED
-from evaluation.report_readme import REPO_ROOT, REPORTS_DIR, provenance_lines, relative, update_section
+from evaluation.report_readme import REPORTS_DIR, provenance_lines, relative, update_section
 from evaluation.results import OUTCOMES, RowResult
 from evaluation.table_iv import evaluate_bundle
 
@@ -119,14 +119,14 @@ def min_pass_width(rows: dict[str, RowResult], kind: str, widths: list[float]) -
 
 
 def cell(row: RowResult) -> str:
-    failures = ", ".join(f"{k} {v}" for k, v in row.outcome_counts().items() if k != "success" and v)
-    text = f"{row.success_rate:.0%} ({row.successes}/{len(row.attempts)})"
-    return f"{text}: {failures}" if failures else text
+    failures = row.failures_text()  # errors (attempts that could not run) among them
+    return f"{row.rate_text()}: {failures}" if failures else row.rate_text()
 
 
 def report_lines(
     results: dict[str, dict[str, RowResult]],
     widths: dict[str, list[float]],
+    narrowest: dict[tuple[str, str], float],
     vertices: dict[str, int],
     robot: dict,
     sim: str,
@@ -163,7 +163,7 @@ def report_lines(
                 + " | ".join(cell(results[label][name]) for label in labels)
                 + " |"
             )
-        mins = [min_pass_width(results[label], kind, widths[kind]) for label in labels]
+        mins = [narrowest[label, kind] for label in labels]
         lines.append(
             f"| narrowest with >= {PASS_SHARE:.0%} | | "
             + " | ".join("-" if math.isnan(m) else f"{m:.2f}" for m in mins)
@@ -236,24 +236,27 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"cannot evaluate {policy}: {exc}", file=sys.stderr)
                 return 1
             results[label] = {row.row: row for row in rows}
+    narrowest = {
+        (label, kind): min_pass_width(results[label], kind, widths[kind])
+        for label in labels
+        for kind in PASSAGES
+        if widths[kind]
+    }
     robot = measure_widths("primitives")  # the model training and the MuJoCo evaluation collide with
-    lines = report_lines(results, widths, vertices, robot, args.sim, args.attempts, args.seed, argv)
+    lines = report_lines(
+        results, widths, narrowest, vertices, robot, args.sim, args.attempts, args.seed, argv
+    )
     args.report.parent.mkdir(parents=True, exist_ok=True)
     args.report.write_text("\n".join(lines) + "\n")
     print(f"wrote {relative(args.report)}")
-    if not args.no_readme and args.report.resolve().is_relative_to(REPO_ROOT / "reports"):
+    if not args.no_readme and args.report.resolve().is_relative_to(REPORTS_DIR.resolve()):
         update_section(
             f"corridor_widths_{sim_key}",
             f"Narrow passages by width ({args.report.name})",
             [*provenance_lines(argv), f"- policies: {', '.join(relative(p) for p in args.policies)}"],
         )
-    figures = [
-        f"{label}_{kind}_min_width_m={min_pass_width(results[label], kind, widths[kind]):.2f}"
-        for label in labels
-        for kind in PASSAGES
-        if widths[kind]
-    ]
-    print(f"sim={args.sim} attempts={args.attempts} " + " ".join(figures))
+    figures = " ".join(f"{label}_{kind}_min_width_m={m:.2f}" for (label, kind), m in narrowest.items())
+    print(f"sim={args.sim} attempts={args.attempts} {figures}")
     return 0
 
 

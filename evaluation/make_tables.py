@@ -97,7 +97,7 @@ def cell(entry: dict | None, row: str) -> str:
     if data is None:
         return "not run"
     result = RowResult.from_json(data)
-    text = f"{100 * result.success_rate:.0f}% ({result.successes}/{len(result.attempts)})"
+    text = result.rate_text()
     errors = result.outcome_counts()["error"]
     if not errors:
         return text
@@ -108,9 +108,7 @@ def failures_cell(entry: dict | None, row: str) -> str:
     """The cell's failed attempts by outcome, e.g. 'base_contact 3, stuck 7'; '-' for none or no run."""
     if entry is None or entry["status"] != "ok" or row not in entry["rows"]:
         return "-"
-    counts = RowResult.from_json(entry["rows"][row]).outcome_counts()
-    failed = [f"{name} {n}" for name, n in counts.items() if n and name not in ("success", "error")]
-    return ", ".join(failed) or "-"
+    return RowResult.from_json(entry["rows"][row]).failures_text(skip=("error",)) or "-"
 
 
 def render_markdown(results: dict, provenance: list[str]) -> str:

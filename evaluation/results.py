@@ -47,6 +47,15 @@ class RowResult:
         counts = Counter(a.outcome for a in self.attempts)
         return {name: counts.get(name, 0) for name in OUTCOMES}
 
+    def rate_text(self) -> str:
+        """The rate as the reports show it: '90% (9/10)'."""
+        return f"{100 * self.success_rate:.0f}% ({self.successes}/{len(self.attempts)})"
+
+    def failures_text(self, skip: tuple[str, ...] = ()) -> str:
+        """Failed attempts by outcome, e.g. 'base_contact 3, stuck 7' ('' for none), less `skip`."""
+        counts = self.outcome_counts()
+        return ", ".join(f"{name} {n}" for name, n in counts.items() if n and name not in ("success", *skip))
+
     def line(self) -> str:
         counts = self.outcome_counts()
         times = [a.result.time_to_goal_s for a in self.attempts if a.outcome == "success"]
