@@ -14,7 +14,7 @@ from ros_harness import NodeProcess
 from sensor_msgs.msg import Imu, JointState
 from solo12_description import constants as C
 from solo12_pd_bridge.joint_command_codec import JointCommand, encode
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -55,6 +55,8 @@ class SimListener:
         node.create_subscription(
             Bool, "sim/base_contact", lambda m: self.base_contacts.append(m.data), latched
         )
+        self.states: list[str] = []  # sim/state as it changes
+        node.create_subscription(String, "sim/state", lambda m: self.states.append(m.data), latched)
         self.command_pub = node.create_publisher(JointTrajectory, "joint_commands", 1)
         self.reset_client = node.create_client(Trigger, "sim/reset")
 
@@ -185,6 +187,7 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         total, kp, tau_ff = (int(sim_topics.diagnostic(key)) for key in counted)
         assert kp > 0 and tau_ff > 0 and total == kp + tau_ff, (total, kp, tau_ff)
         assert sim_topics.diagnostic("actuator") == "active"
+        assert sim_topics.states == ["passive", "active"], sim_topics.states
 
         # The bridge goes quiet, the hostile commands go on: refused, so the watchdog fires.
         probe.node.destroy_timer(bridge)
@@ -195,6 +198,7 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         assert "last rejected joint_commands: kp 1e+06 N m/rad on FL_HAA outside [0, 10]" in sim.output()
         probe.node.destroy_timer(attack)
         assert probe.spin_until(lambda: sim_topics.diagnostic("actuator") == "damping", 5.0)
+        assert sim_topics.states == ["passive", "active", "damping"], sim_topics.states
         assert "no joint_commands for" in sim_topics.diagnostic("damping_reason")
         # Damping holds nothing up: the robot sinks, and a fresh stand command is not taken (latched).
         sim_topics.send_for(encode(STAND), 2.0)
@@ -217,4 +221,9 @@ def test_refuses_kp_1e6_and_tau_ff_1e3_and_damps_when_commands_stop(domain_id, p
         last = sim.output().split("joints damping (latched until sim/reset): ")[-1].splitlines()[0]
         assert last.startswith("no joint_commands for") and "last rejected" not in last, last
         assert probe.spin_until(lambda: sim_topics.base_z() < 0.12, 10.0), sim_topics.base_z()
+        # After the reset: passive (unless the first stand command came within one state check),
+        # active, then the second latch.
+        assert probe.spin_until(lambda: sim_topics.states[-1] == "damping", 2.0), sim_topics.states
+        after_reset = [s for s in sim_topics.states[3:] if s != "passive"]
+        assert after_reset == ["active", "damping"], sim_topics.states
         assert sim.stop() == 0, sim.output()

@@ -42,6 +42,7 @@ TOPIC_QOS: dict[str, QoSProfile] = {
     "joint_commands": COMMAND_QOS,
     "pd_bridge/state": LATCHED_QOS,
     "hardware/state": LATCHED_QOS,
+    "sim/state": LATCHED_QOS,
     "diagnostics": STREAM_QOS,
     "sim/base_contact": LATCHED_EVENTS_QOS,
     "robot_description": LATCHED_QOS,

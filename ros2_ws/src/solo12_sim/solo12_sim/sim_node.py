@@ -26,6 +26,10 @@ The same module's command watchdog, the hardware's rule: when accepted commands 
 command_timeout_s while the last one applies torque, the joints latch damping (log line,
 diagnostics `actuator` = damping and its reason), so a dead or silenced bridge ends in
 damping here as on the robot; a stale passive command just leaves the joints free.
+sim/state (std_msgs/String, reliable, transient local) is that same actuator state, `passive`,
+`active` or `damping`, published within STATE_CHECK_S of a change, as hardware_node's
+hardware/state: a supervisor (the stress run, an operator) sees the latch at once rather than
+on the next 1 Hz diagnostics.
 sim/reset (std_srvs/Trigger) puts the robot back at the course's start pose and clears the
 latch (the sim's restart): joints passive until the next command.
 
@@ -61,7 +65,7 @@ from solo12_pd_bridge.command_acceptance import (
 )
 from solo12_pd_bridge.command_source import COMMAND_QUEUE_DEPTH, CommandSource, resolve_node_name
 from solo12_pd_bridge.joint_command_codec import JointCommand
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -74,6 +78,7 @@ from solo12_sim.world import PHYSICS_DT_S, RobotState, SimWorld, WorldConfig
 # 200 Hz median 1.25, p99 7.0; 500 Hz median 1.51, p99 6.1. 200 Hz also costs its readers
 # (bridge, policy) a fifth fewer messages than 250.
 JOINT_STATE_RATE_HZ = 200.0
+STATE_CHECK_S = 0.02  # how often the ROS thread looks for a change of the actuator state (sim/state)
 MAX_LAG_S = 0.05  # behind the wall clock by more than this: re-anchor rather than burst
 REJECTION_LOG_PERIOD_S = 1.0  # at most one line a second about refused commands
 # The hardware's command timeout is 50 ms, its loop on a dedicated core. Here the bridge is a
@@ -142,6 +147,8 @@ class SimNode(Node):
         self._odom_pub = self.create_publisher(Odometry, "odom", topic_qos("odom"))
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", topic_qos("diagnostics"))
         self._contact_pub = self.create_publisher(Bool, "sim/base_contact", topic_qos("sim/base_contact"))
+        self._state_pub = self.create_publisher(String, "sim/state", topic_qos("sim/state"))
+        self._published_state = ""
         # Taken by the physics thread at each chunk, with the sample's sequence number (the source
         # check's), rather than delivered by the executor (solo12_node_kit.message_intake).
         self._commands = MessageIntake.for_node(
@@ -149,6 +156,8 @@ class SimNode(Node):
         )
         self.create_service(Trigger, "sim/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
+        # From the ROS thread, as hardware_node's: the physics thread only changes the watchdog.
+        self.create_timer(STATE_CHECK_S, self._publish_state)
 
         # Reused messages: filling fields is cheaper than building 500 messages a second.
         self._js_msg = JointState(name=list(C.JOINT_NAMES))
@@ -310,9 +319,19 @@ class SimNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _actuator_state(self) -> str:
+        if self._watchdog.tripped:
+            return "damping"
+        return "passive" if self._watchdog.command is None else "active"
+
+    def _publish_state(self) -> None:
+        state = self._actuator_state()
+        if state != self._published_state:
+            self._published_state = state
+            self._state_pub.publish(String(data=state))
+
     def _publish_diagnostics(self) -> None:
         snapshot = self._stats.take()
-        watchdog_passive = self._watchdog.command is None
         status = DiagnosticStatus(name="sim", hardware_id="pybullet")
         if self._physics_error:
             status.level, status.message = DiagnosticStatus.ERROR, self._physics_error
@@ -329,7 +348,7 @@ class SimNode(Node):
             "physics_realtime": self._realtime_error or "true",
             "commands_received": str(self._commands_received),
             **self._acceptance.diagnostic_values(),
-            "actuator": "damping" if self._watchdog.tripped else "passive" if watchdog_passive else "active",
+            "actuator": self._actuator_state(),
             "damping_reason": self._damping_reason,
             "command_timeout_s": f"{self._watchdog.timeout_s:g}",
             "command_publisher": self._source.expected_node,

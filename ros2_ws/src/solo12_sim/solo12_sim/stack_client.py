@@ -89,8 +89,9 @@ class Watch:
     non_finite_joint_commands: int = 0
     non_finite_joint_targets: int = 0
     bridge_states: list[tuple[float, str]] = field(default_factory=list)
-    # hardware_node's hardware/state as it changes (arrival s, state); sim_node publishes none.
+    # hardware_node's hardware/state and sim_node's sim/state as they change (arrival s, state).
     hardware_states: list[tuple[float, str]] = field(default_factory=list)
+    sim_states: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
     # Every diagnostics status as it came, (arrival s, status name, key/values), the last
     # ARRIVALS_KEPT: per-second maxima the nodes report (the sim's sensor gaps, the bridge's input
@@ -133,6 +134,7 @@ class StackClient:
         node.create_subscription(
             String, "hardware/state", self._on_hardware_state, topic_qos("hardware/state")
         )
+        node.create_subscription(String, "sim/state", self._on_sim_state, topic_qos("sim/state"))
         # Targets and commands are counted (rates, non-finite ones): a deeper queue than the topic's.
         node.create_subscription(
             JointState, "joint_targets", self._on_targets, observer_qos("joint_targets", 10)
@@ -186,6 +188,9 @@ class StackClient:
 
     def _on_hardware_state(self, msg: String) -> None:
         self.watch.hardware_states.append((time.monotonic(), msg.data))
+
+    def _on_sim_state(self, msg: String) -> None:
+        self.watch.sim_states.append((time.monotonic(), msg.data))
 
     def _on_targets(self, msg: JointState) -> None:
         self.watch.joint_target_times_s.append(time.monotonic())
@@ -284,8 +289,13 @@ class StackClient:
         return max(finite) if finite else math.nan
 
     def actuator_latched(self) -> bool:
-        """The actuator's command watchdog has latched damping, as its latest diagnostics say:
-        sim_node's actuator=damping, or hardware_node's state=safety."""
+        """The actuator's command watchdog has latched damping: sim_node's sim/state = damping or
+        hardware_node's hardware/state = safety, as the latest of them says (published within
+        20 ms of a change); before either has arrived, the 1 Hz diagnostics (actuator=damping,
+        state=safety)."""
+        states = self.watch.sim_states[-1:] + self.watch.hardware_states[-1:]
+        if states:
+            return max(states)[1] in ("damping", "safety")
         return any(
             v.get("actuator") == "damping" or v.get("state") == "safety"
             for v in self.watch.diagnostics.values()

@@ -213,7 +213,7 @@ class StackSession:
                 return f"bridge damping {1e3 * (time.monotonic() - start):.0f} ms after the exit was seen"
             return f"bridge not damping after {timeout_s:g} s (state {client.bridge_state!r})"
 
-        # The actuator's command watchdog latches damping on its own; its diagnostics (1 Hz) say so.
+        # The actuator's command watchdog latches damping on its own; sim/state (hardware/state) says so.
         if client.spin_until(client.actuator_latched, timeout_s):
             return "actuator latched damping (command watchdog)"
         return f"actuator damping not confirmed within {timeout_s:g} s"

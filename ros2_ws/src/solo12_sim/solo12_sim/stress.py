@@ -511,7 +511,7 @@ def main(argv: list[str] | None = None) -> int:
                     break
             hostile.close_all()
 
-            # The actuator's latch shows on its 1 Hz diagnostics.
+            # The actuator's latch shows on sim/state (hardware/state) within 20 ms.
             def latched(seen: int = seen) -> bool:
                 return s.dampings_since(seen) > 0 or s.actuator_damping()
 
