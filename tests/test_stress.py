@@ -19,9 +19,11 @@ from ros_harness import REPO, ros_env
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-# sim_node with the policy killed last (the bridge damps); hardware_node with the bridge killed
-# last (its command watchdog latches safety, timed by hardware/state).
-@pytest.mark.parametrize(("actuator", "kill"), [("sim", "policy"), ("hardware", "bridge")])
+# sim_node with the policy killed last (the bridge damps); either actuator with the bridge killed
+# last (its command watchdog latches damping, timed by hardware/state or sim/state).
+@pytest.mark.parametrize(
+    ("actuator", "kill"), [("sim", "policy"), ("sim", "bridge"), ("hardware", "bridge")]
+)
 def test_stress_runs_and_reports(domain_id, tmp_path, actuator, kill):
     env = ros_env(domain_id)
     proc = subprocess.run(
@@ -65,7 +67,7 @@ def test_stress_runs_and_reports(domain_id, tmp_path, actuator, kill):
         assert key in figures, (key, lines[-1])
     assert figures["nonfinite_commands"] == "0", lines[-1]
     assert figures["actuator"] == actuator and figures["killed"] == kill, lines[-1]
-    if kill == "bridge":  # the latch arrives on hardware/state, 0.5 s (the session's timeout) after
+    if kill == "bridge":  # the latch arrives on the state topic, 0.5 s (the session's timeout) after
         assert 0.0 < float(figures["kill_to_damping_ms"]) < 1500.0, lines[-1]
     assert re.fullmatch(r"\d+", figures["onlooker_joins"]), lines[-1]
     assert [line for line in lines if line.startswith("phase ")], proc.stdout

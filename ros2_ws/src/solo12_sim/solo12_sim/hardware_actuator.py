@@ -21,6 +21,11 @@ from solo12_sim.stack_supervisor import NodeSpec
 DIAGNOSTICS_NAME = "hardware_node: loop"
 
 
+def robot_command_timeout_s() -> float:
+    """The shipped robot config's command watchdog (s): what hardware_node runs on the robot."""
+    return float(yaml.safe_load(default_config_path().read_text())["watchdogs"]["command_timeout_s"])
+
+
 def hardware_actuator(config_dir: Path, command_timeout_s: float | None) -> NodeSpec:
     """The NodeSpec of hardware_node (adapter pybullet), its config written into config_dir;
     command_timeout_s None keeps the shipped config's (the robot's)."""

@@ -30,11 +30,12 @@ between them (the start-up and the stand-ups are not in it):
 --actuator hardware runs the same with hardware_node (its 1 kHz loop on the PyBullet SOLO12,
 solo12_sim.hardware_actuator) in place of sim_node, except phase 2's foreign /joint_commands:
 hardware_node latches safety then, as the robot must, and only a restart clears it, so that part
-is skipped with its reason (hardware_loop's tests cover the latch). --kill bridge (hardware only)
-kills the bridge last instead of the policy: kill_to_damping_ms is then the time to
-hardware_node's latched safety on hardware/state. --command-timeout sets hardware_node's command
-watchdog; --robot-watchdogs gives the bridge and the policy their own (the robot's) watchdogs,
-and hardware_node the shipped config's, instead of the simulated stack's 0.5 s.
+is skipped with its reason (hardware_loop's tests cover the latch). --kill bridge kills the
+bridge last instead of the policy: kill_to_damping_ms is then the time to the actuator's latch
+(hardware_node's safety on hardware/state, sim_node's damping on sim/state). --command-timeout
+sets the actuator's command watchdog; --robot-watchdogs gives the bridge and the policy their
+own (the robot's) watchdogs, and the actuator the shipped robot config's command timeout,
+instead of the simulated stack's 0.5 s.
 
 falls = base tilt onsets (|roll| or |pitch| > 0.5 rad) in phases 1-3, plus any damping in
 phases 1 and 3. After a fall the stack is damped, reset (sim_node; also when the robot tipped
@@ -382,14 +383,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--kill",
         choices=tuple(ESSENTIAL_KILLS),
         default="policy",
-        help="the essential node killed last: policy (the bridge damps) or bridge (hardware_node's "
-        "command watchdog latches safety; --actuator hardware)",
+        help="the essential node killed last: policy (the bridge damps) or bridge (the actuator's "
+        "command watchdog latches damping)",
     )
     parser.add_argument(
         "--command-timeout",
         type=float,
         default=None,
-        help="hardware_node's command watchdog (s); default the session's 0.5, or with "
+        help="the actuator's command watchdog (s); default the session's 0.5, or with "
         "--robot-watchdogs the shipped robot config's (0.05)",
     )
     parser.add_argument(
@@ -424,10 +425,6 @@ def main(argv: list[str] | None = None) -> int:
     if not (math.isfinite(args.duration) and args.duration >= 4.0) or args.onlookers < 0:
         print("--duration must be >= 4 s and --onlookers >= 0", file=sys.stderr)
         return 2
-    if args.kill == "bridge" and args.actuator != "hardware":
-        # sim_node reports its latch on 1 Hz diagnostics only: no time to measure.
-        print("--kill bridge needs --actuator hardware (its hardware/state times the latch)", file=sys.stderr)
-        return 2
     if args.command_timeout is not None and not (
         math.isfinite(args.command_timeout) and 0.0 < args.command_timeout <= 5.0
     ):
@@ -441,12 +438,16 @@ def main(argv: list[str] | None = None) -> int:
     log_dir = args.log_dir or Path(tempfile.mkdtemp(prefix="solo12_stress_"))
     log_dir.mkdir(parents=True, exist_ok=True)
     actuator = None
-    if args.actuator == "hardware":
-        command_timeout_s = args.command_timeout
-        if command_timeout_s is None:
-            command_timeout_s = None if args.robot_watchdogs else SIM_WATCHDOG_S
-        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=command_timeout_s)
+    command_timeout_s = args.command_timeout
+    if command_timeout_s is None and not args.robot_watchdogs:
+        command_timeout_s = SIM_WATCHDOG_S
     node_params: dict[str, dict[str, object]] = {"sim_node": {"gui": False}}
+    if args.actuator == "hardware":
+        actuator = hardware_actuator.hardware_actuator(log_dir, command_timeout_s=command_timeout_s)
+    else:
+        if command_timeout_s is None:  # the robot's, from the config hardware_node would read
+            command_timeout_s = hardware_actuator.robot_command_timeout_s()
+        node_params["sim_node"]["command_timeout_s"] = command_timeout_s
     if args.robot_watchdogs:
         node_params.update(robot_watchdog_params())
     session = StackSession(
@@ -581,7 +582,7 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
         seen = len(c.watch.bridge_states)
-        seen_hardware = len(c.watch.hardware_states)
+        seen_latches = len(c.watch.hardware_states), len(c.watch.sim_states)
         essential = ESSENTIAL_KILLS[args.kill]
         killed_s = time.monotonic()
         session.supervisor[essential].kill()
@@ -594,7 +595,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.kill == "policy":
                 damped = [t for t, state in c.watch.bridge_states[seen:] if state == "damping"]
             else:
-                damped = [t for t, state in c.watch.hardware_states[seen_hardware:] if state == "safety"]
+                latches = c.watch.hardware_states[seen_latches[0] :] + c.watch.sim_states[seen_latches[1] :]
+                damped = sorted(t for t, state in latches if state in ("safety", "damping"))
             if damped:
                 kill_ms = 1e3 * (damped[0] - killed_s)
             print(f"phase kill essential: {essential} killed -> {exc}"[:400], flush=True)
