@@ -21,9 +21,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 # sim_node with the policy killed last (the bridge damps); either actuator with the bridge killed
 # last (its command watchdog latches damping, timed by hardware/state or sim/state).
-@pytest.mark.parametrize(
-    ("actuator", "kill"), [("sim", "policy"), ("sim", "bridge"), ("hardware", "bridge")]
-)
+@pytest.mark.parametrize(("actuator", "kill"), [("sim", "policy"), ("sim", "bridge"), ("hardware", "bridge")])
 def test_stress_runs_and_reports(domain_id, tmp_path, actuator, kill):
     env = ros_env(domain_id)
     proc = subprocess.run(
