@@ -109,6 +109,7 @@ ONLOOKER_SECONDS = 2.0
 ONLOOKERS_AT_ONCE = 2
 DEFAULT_POLICY = "policies/solo12_adaptive"
 ACTUATORS = ("sim", "hardware")
+SETTLE_AFTER_RESET_S = 0.5  # as the PyBullet Table IV runner waits after its sim/reset
 # --kill: the essential node killed at the end, and the damping its loss must end in.
 ESSENTIAL_KILLS = {"policy": "policy_node", "bridge": "pd_bridge_node"}
 # Shares of --duration: hostile, hostile-damping (two parts), onlookers, kills.
@@ -309,6 +310,9 @@ class Stress:
             if not ok:
                 raise StackError(f"sim/reset refused: {message}")
             self.client.spin_until(lambda: not self.actuator_damping(), 2.5)
+            # The reset drops the passive robot at the start pose: a stand-up begun while it is
+            # still falling rolled it over (1 of 5 runs once the latch's end showed at once).
+            self.client.spin_for(SETTLE_AFTER_RESET_S)
         self.session.stand_up_and_walk()
         return True
 
