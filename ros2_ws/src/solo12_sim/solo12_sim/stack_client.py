@@ -65,6 +65,8 @@ class BaseState:
 
 
 ARRIVALS_KEPT = 20000  # 200 s of odom at 100 Hz
+# The actuator states that mean damping is latched: sim_node's sim/state, hardware_node's hardware/state.
+LATCHED_STATES = ("damping", "safety")
 
 
 def largest_gap_ms(times_s: Sequence[float], start_s: float, end_s: float) -> float:
@@ -89,9 +91,9 @@ class Watch:
     non_finite_joint_commands: int = 0
     non_finite_joint_targets: int = 0
     bridge_states: list[tuple[float, str]] = field(default_factory=list)
-    # hardware_node's hardware/state and sim_node's sim/state as they change (arrival s, state).
-    hardware_states: list[tuple[float, str]] = field(default_factory=list)
-    sim_states: list[tuple[float, str]] = field(default_factory=list)
+    # The actuator's state as it changes (arrival s, state): hardware_node's hardware/state or
+    # sim_node's sim/state, whichever runs (a session has one actuator).
+    actuator_states: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)  # status name -> key/values
     # Every diagnostics status as it came, (arrival s, status name, key/values), the last
     # ARRIVALS_KEPT: per-second maxima the nodes report (the sim's sensor gaps, the bridge's input
@@ -131,10 +133,8 @@ class StackClient:
         node.create_subscription(
             String, "pd_bridge/state", self._on_bridge_state, topic_qos("pd_bridge/state")
         )
-        node.create_subscription(
-            String, "hardware/state", self._on_hardware_state, topic_qos("hardware/state")
-        )
-        node.create_subscription(String, "sim/state", self._on_sim_state, topic_qos("sim/state"))
+        for topic in ("hardware/state", "sim/state"):
+            node.create_subscription(String, topic, self._on_actuator_state, topic_qos(topic))
         # Targets and commands are counted (rates, non-finite ones): a deeper queue than the topic's.
         node.create_subscription(
             JointState, "joint_targets", self._on_targets, observer_qos("joint_targets", 10)
@@ -186,11 +186,8 @@ class StackClient:
         self.bridge_state = msg.data
         self.watch.bridge_states.append((time.monotonic(), msg.data))
 
-    def _on_hardware_state(self, msg: String) -> None:
-        self.watch.hardware_states.append((time.monotonic(), msg.data))
-
-    def _on_sim_state(self, msg: String) -> None:
-        self.watch.sim_states.append((time.monotonic(), msg.data))
+    def _on_actuator_state(self, msg: String) -> None:
+        self.watch.actuator_states.append((time.monotonic(), msg.data))
 
     def _on_targets(self, msg: JointState) -> None:
         self.watch.joint_target_times_s.append(time.monotonic())
@@ -290,12 +287,10 @@ class StackClient:
 
     def actuator_latched(self) -> bool:
         """The actuator's command watchdog has latched damping: sim_node's sim/state = damping or
-        hardware_node's hardware/state = safety, as the latest of them says (published within
-        20 ms of a change); before either has arrived, the 1 Hz diagnostics (actuator=damping,
-        state=safety)."""
-        states = self.watch.sim_states[-1:] + self.watch.hardware_states[-1:]
-        if states:
-            return max(states)[1] in ("damping", "safety")
+        hardware_node's hardware/state = safety, as the latest says (published within 20 ms of a
+        change); before one has arrived, the 1 Hz diagnostics (actuator=damping, state=safety)."""
+        if self.watch.actuator_states:
+            return self.watch.actuator_states[-1][1] in LATCHED_STATES
         return any(
             v.get("actuator") == "damping" or v.get("state") == "safety"
             for v in self.watch.diagnostics.values()

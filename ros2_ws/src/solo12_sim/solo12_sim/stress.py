@@ -97,7 +97,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from solo12_sim import hardware_actuator
 from solo12_sim.sim_stack import SIM_WATCHDOG_S
-from solo12_sim.stack_client import largest_gap_ms
+from solo12_sim.stack_client import LATCHED_STATES, largest_gap_ms
 from solo12_sim.stack_session import StackError, StackSession
 from solo12_sim.stack_supervisor import _interrupt_when_parent_dies
 
@@ -586,7 +586,7 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
         seen = len(c.watch.bridge_states)
-        seen_latches = len(c.watch.hardware_states), len(c.watch.sim_states)
+        seen_latches = len(c.watch.actuator_states)
         essential = ESSENTIAL_KILLS[args.kill]
         killed_s = time.monotonic()
         session.supervisor[essential].kill()
@@ -599,8 +599,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.kill == "policy":
                 damped = [t for t, state in c.watch.bridge_states[seen:] if state == "damping"]
             else:
-                latches = c.watch.hardware_states[seen_latches[0] :] + c.watch.sim_states[seen_latches[1] :]
-                damped = sorted(t for t, state in latches if state in ("safety", "damping"))
+                latches = c.watch.actuator_states[seen_latches:]
+                damped = [t for t, state in latches if state in LATCHED_STATES]
             if damped:
                 kill_ms = 1e3 * (damped[0] - killed_s)
             print(f"phase kill essential: {essential} killed -> {exc}"[:400], flush=True)
